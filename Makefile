@@ -1,0 +1,41 @@
+# One-command set-up: every target creates .venv and installs what it needs when missing.
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+PACKAGES := ca3p_msgs_py ca3p_planner ca3p_sim ca3p_perception ca3p_controller bringup
+STAMP := $(VENV)/.installed
+SETUPS := $(foreach p,$(PACKAGES),$(p)/setup.py)
+export OPENBLAS_NUM_THREADS ?= 1
+export OMP_NUM_THREADS ?= 1
+export MKL_NUM_THREADS ?= 1
+
+.PHONY: all venv test lint unit demo bench clean
+
+all: test
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt constraints.txt $(SETUPS)
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade "pip>=23" "setuptools==79.0.1" "wheel==0.48.0"
+	$(PY) -m pip install --quiet -r requirements.txt -c constraints.txt
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation $(foreach p,$(PACKAGES),-e ./$(p))
+	touch $(STAMP)
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check $(PACKAGES) tests
+
+## the whole test suite (lint first); the README's test command
+test: lint
+	$(PY) -m pytest tests
+
+## fast tests only (no ROS graph, no closed loop)
+unit: $(STAMP)
+	$(PY) -m pytest tests -m "not ros and not slow"
+
+## the main job: see README
+demo: $(STAMP)
+	$(VENV)/bin/ca3p-scene show ur5_tabletop --png runs/ur5_tabletop_scene.png
+
+clean:
+	rm -rf $(VENV) build install log runs .pytest_cache

@@ -1,0 +1,1 @@
+"""Starts the CA3P node set, records runs to MCAP and replays them."""

@@ -1,0 +1,24 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>ca3p_bringup</name>
+  <version>0.1.0</version>
+  <description>Starts the CA3P node set, records runs to MCAP and replays them.</description>
+  <maintainer email="ca3p@example.com">CA3P suite developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>ca3p_msgs_py</exec_depend>
+  <exec_depend>ca3p_planner</exec_depend>
+  <exec_depend>ca3p_controller</exec_depend>
+  <exec_depend>ca3p_perception</exec_depend>
+  <exec_depend>ca3p_sim</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

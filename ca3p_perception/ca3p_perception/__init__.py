@@ -1,0 +1,1 @@
+"""ArUco perception of the planar pose of every body on the table."""
