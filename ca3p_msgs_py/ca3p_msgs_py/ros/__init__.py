@@ -1,0 +1,1 @@
+"""The ROS-facing part of the contract (imports rclpy): QoS profiles. See ``docs/contract.md``."""
