@@ -19,7 +19,7 @@ $(STAMP): requirements.txt constraints.txt $(SETUPS)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade "pip>=23" "setuptools==79.0.1" "wheel==0.48.0"
 	$(PY) -m pip install --quiet -r requirements.txt -c constraints.txt
-	$(PY) -m pip install --quiet --no-deps --no-build-isolation $(foreach p,$(PACKAGES),-e ./$(p))
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation --config-settings editable_mode=compat $(foreach p,$(PACKAGES),-e ./$(p))
 	touch $(STAMP)
 
 lint: $(STAMP)

@@ -20,7 +20,8 @@ setup(
     zip_safe=False,
     maintainer="CA3P suite developers",
     maintainer_email="ca3p@example.com",
-    description="The CA3P suite's shared contract: scene model and files, plan types, tabletop rig, names, QoS, process helper and codecs to standard ROS 2 messages.",
+    description=("The CA3P suite's shared contract: scene model and files, plan types, tabletop rig, names, "
+                 "QoS, process helper and codecs to standard ROS 2 messages."),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [

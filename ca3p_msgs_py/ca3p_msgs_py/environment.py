@@ -17,8 +17,9 @@ Example::
 from __future__ import annotations
 
 import os
-from importlib import resources
 from pathlib import Path
+
+from .paths import DATA_DIR
 
 #: Environment variable of the ROS PyPI wheels' bootstrapper; must not reach a child process.
 BOOTSTRAP_GUARD = "_ROS_WHEELS_BOOTSTRAP_COMPLETE"
@@ -29,7 +30,7 @@ SHM_SEGMENT_SIZE = 16 * 1024 * 1024
 
 def fastdds_profile_path() -> Path:
     """Path of the shipped Fast DDS XML profile (``data/fastdds_profile.xml``)."""
-    return Path(str(resources.files("ca3p_msgs_py") / "data" / "fastdds_profile.xml"))
+    return Path(str(DATA_DIR / "fastdds_profile.xml"))
 
 
 def ros_environment(base_env: dict | None = None, domain_id: int | None = None) -> dict:

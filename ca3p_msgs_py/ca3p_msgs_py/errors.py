@@ -5,7 +5,7 @@ from __future__ import annotations
 import enum
 
 
-class PlanCode(str, enum.Enum):
+class PlanCode(str, enum.Enum):  # noqa: UP042 - str() and format() kept as they are
     """Outcome of a planning request. The value is the ``code`` key of the planner status."""
 
     OK = "ok"
@@ -38,3 +38,15 @@ class PlanningError(Exception):
     def __init__(self, code: PlanCode, message: str):
         self.code, self.message = PlanCode(code), message
         super().__init__(f"{self.code.value}: {message}")
+
+
+class CodecError(ValueError):
+    """A ROS message that breaks the CA3P contract (wrong frame, NaN, bad column labels, ...).
+
+    ``field`` names the offending message field as a dotted path such as ``header.frame_id``,
+    ``pose.orientation`` or ``points[3].positions``.
+    """
+
+    def __init__(self, field: str, message: str):
+        self.field, self.reason = field, message
+        super().__init__(f"{field}: {message}")

@@ -34,7 +34,8 @@ PLAN_JSON_SCHEMA = {
         "plan_id": {"type": "integer", "description": "nanoseconds; the header.stamp of the plan's messages"},
         "seed": {"type": ["integer", "null"]},
         "step_time": {"type": "number", "description": "nominal seconds per step (tau)"},
-        "stats": {"type": "object", "description": "planning_time_s, nodes, path_length_m, face_switches, obstacles_moved, ..."},
+        "stats": {"type": "object",
+                  "description": "planning_time_s, nodes, path_length_m, face_switches, obstacles_moved, ..."},
         "steps": {
             "type": "array",
             "items": {
@@ -82,7 +83,7 @@ class PlanStep:
         return d
 
     @staticmethod
-    def from_dict(d: dict) -> "PlanStep":
+    def from_dict(d: dict) -> PlanStep:
         return PlanStep(
             t=float(d["t"]), pose=tuple(float(v) for v in d["pose"]), face=int(d["face"]),
             contact_offset=float(d["contact_offset"]), rod=tuple(float(v) for v in d["rod"]),
@@ -126,7 +127,7 @@ class Plan:
         return json.dumps(self.to_dict(), indent=indent)
 
     @staticmethod
-    def from_dict(d: dict) -> "Plan":
+    def from_dict(d: dict) -> Plan:
         if d.get("format") != PLAN_FORMAT:
             raise ValueError(f"format: expected {PLAN_FORMAT!r}, got {d.get('format')!r}")
         return Plan(scene=d["scene"], planner=d["planner"], steps=[PlanStep.from_dict(s) for s in d["steps"]],
@@ -134,5 +135,5 @@ class Plan:
                     seed=d.get("seed"), stats=dict(d.get("stats", {})))
 
     @staticmethod
-    def from_json(text: str) -> "Plan":
+    def from_json(text: str) -> Plan:
         return Plan.from_dict(json.loads(text))

@@ -60,7 +60,8 @@ class NodeProcess:
         self.popen = subprocess.Popen(self.argv, env=env, stdin=subprocess.DEVNULL, stdout=self._log,
                                       stderr=subprocess.STDOUT, start_new_session=True)
         self.pid = self.popen.pid
-        self.killed = False  # True when stop() had to use SIGKILL
+        self.killed = False  # True when stop() had to use SIGKILL (on the node or on what it left)
+        self._stopped = False
 
     @property
     def returncode(self) -> int | None:
@@ -76,24 +77,38 @@ class NodeProcess:
 
     def log_text(self) -> str:
         """What the process has written so far (stdout and stderr)."""
-        self._log.flush()
         return self.log_path.read_text(errors="replace")
 
-    def _signal_group(self, sig: int) -> None:
+    def wait_for_output(self, text: str, timeout: float = 20.0) -> bool:
+        """Wait until ``text`` appears in the log; False on timeout or when the process ends without it."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if text in self.log_text():
+                return True
+            if self.popen.poll() is not None:
+                return text in self.log_text()
+            time.sleep(0.05)
+        return False
+
+    def _signal_group(self, sig: int) -> bool:
+        """Signal the process group; False when no member is left."""
         try:
             os.killpg(self.pid, sig)
+            return True
         except (ProcessLookupError, PermissionError):
-            pass
+            return False
 
-    def stop(self, timeout: float = 10.0) -> int:
-        """End the process group: SIGINT, after ``timeout`` s SIGTERM, after 5 s more SIGKILL.
+    def stop(self, timeout: float = 10.0, term_timeout: float = 5.0) -> int:
+        """End the process group: SIGINT, after ``timeout`` s SIGTERM, after ``term_timeout`` s SIGKILL.
 
         Returns the exit code (negative: the signal that ended it, as in ``subprocess``). The
         group's other members (children of the node) get the same signals. When SIGKILL was
         needed the stale Fast DDS shared memory is cleaned.
         """
+        if self._stopped:  # once only: the group id could be reused by now
+            return self.popen.returncode
         if self.popen.poll() is None:
-            for sig, wait_s in ((signal.SIGINT, timeout), (signal.SIGTERM, 5.0), (signal.SIGKILL, None)):
+            for sig, wait_s in ((signal.SIGINT, timeout), (signal.SIGTERM, term_timeout), (signal.SIGKILL, None)):
                 self._signal_group(sig)
                 self.killed = sig == signal.SIGKILL
                 try:
@@ -102,14 +117,16 @@ class NodeProcess:
                 except subprocess.TimeoutExpired:
                     continue
         self.killed = self.killed or self.popen.returncode == -signal.SIGKILL
-        self._signal_group(signal.SIGKILL)  # leftovers of the group (grandchildren)
+        if self._signal_group(signal.SIGKILL):  # leftovers of the group (grandchildren)
+            self.killed = True
+        self._stopped = True
         if not self._log.closed:
             self._log.close()
         if self.killed:
             clean_shared_memory()
         return self.popen.returncode
 
-    def __enter__(self) -> "NodeProcess":
+    def __enter__(self) -> NodeProcess:
         return self
 
     def __exit__(self, *exc) -> None:

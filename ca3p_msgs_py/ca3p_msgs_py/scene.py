@@ -27,11 +27,11 @@ class Shape:
     size: tuple[float, float] | None = None  # box only: a along body x, b along body y
 
     @staticmethod
-    def box(a: float, b: float) -> "Shape":
+    def box(a: float, b: float) -> Shape:
         return Shape("box", geometry.box_vertices(a, b), (float(a), float(b)))
 
     @staticmethod
-    def polygon(vertices) -> "Shape":
+    def polygon(vertices) -> Shape:
         return Shape("polygon", np.asarray(vertices, float))
 
     @cached_property
@@ -95,10 +95,10 @@ class Body:
         """Area centroid in ``world`` (m)."""
         return geometry.transform(self.shape.centroid[None, :], self.pose if pose is None else pose)[0]
 
-    def with_pose(self, pose) -> "Body":
+    def with_pose(self, pose) -> Body:
         return replace(self, pose=tuple(float(v) for v in pose))
 
-    def to_dict(self, defaults: "Scene | None" = None) -> dict:
+    def to_dict(self, defaults: Scene | None = None) -> dict:
         d = {"name": self.name, "shape": self.shape.to_dict(), "pose": list(self.pose), "marker_id": self.marker_id}
         if self.kind != TARGET:
             d["movable"] = self.kind == MOVABLE
@@ -184,7 +184,7 @@ class Scene:
         """Pose of every body by name."""
         return {b.name: b.pose for b in self.bodies}
 
-    def with_poses(self, poses: dict) -> "Scene":
+    def with_poses(self, poses: dict) -> Scene:
         """A copy with the named bodies moved to new poses (others unchanged)."""
         unknown = set(poses) - {b.name for b in self.bodies}
         if unknown:
@@ -193,7 +193,7 @@ class Scene:
         obstacles = tuple(b.with_pose(poses[b.name]) if b.name in poses else b for b in self.obstacles)
         return replace(self, target=target, obstacles=obstacles)
 
-    def with_goal_pose(self, pose) -> "Scene":
+    def with_goal_pose(self, pose) -> Scene:
         return replace(self, goal=replace(self.goal, pose=tuple(float(v) for v in pose)))
 
     def in_workspace(self, points: np.ndarray, margin: float = 0.0) -> np.ndarray:

@@ -14,11 +14,13 @@ def describe(scene) -> str:
     lines = [f"scene {scene.name}: {scene.description}".rstrip(),
              f"  workspace x {list(scene.workspace_x)} m, y {list(scene.workspace_y)} m; friction "
              f"pusher-slider {scene.friction.pusher_slider}, slider-obstacle {scene.friction.slider_obstacle}",
-             f"  goal {list(scene.goal.pose)} within {scene.goal.tolerance.position} m / {scene.goal.tolerance.angle} rad "
+             f"  goal {list(scene.goal.pose)} within {scene.goal.tolerance.position} m / "
+             f"{scene.goal.tolerance.angle} rad "
              f"(execution {scene.goal.execution_tolerance.position} m / {scene.goal.execution_tolerance.angle} rad)"]
     for b in scene.bodies:
         size = f"box {b.shape.size[0]}x{b.shape.size[1]}" if b.shape.kind == "box" else f"{len(b.shape.vertices)}-gon"
-        lines.append(f"  {b.kind:8s} {b.name:12s} marker {b.marker_id:2d} {size:16s} pose {[round(v, 4) for v in b.pose]} "
+        lines.append(f"  {b.kind:8s} {b.name:12s} marker {b.marker_id:2d} {size:16s} "
+                     f"pose {[round(v, 4) for v in b.pose]} "
                      f"c={b.shape.limit_surface_c * 1000:.1f} mm")
     return "\n".join(lines)
 

@@ -10,13 +10,13 @@ from __future__ import annotations
 import difflib
 import json
 import math
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from . import geometry
 from .errors import SceneError
+from .paths import DATA_DIR
 from .scene import FIXED, MOVABLE, TARGET, Body, Friction, Goal, Scene, Shape, Tolerance
 
 FORMAT = "ca3p-scene/1"
@@ -33,7 +33,7 @@ _FRICTION = ("pusher_slider", "slider_obstacle", "object_table")
 
 def shipped_scene_names() -> list[str]:
     """Names of the scenes shipped as package data."""
-    root = resources.files("ca3p_msgs_py") / "data" / "scenes"
+    root = DATA_DIR / "scenes"
     return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".json"))
 
 
@@ -44,7 +44,7 @@ def scene_path(name_or_path: str | Path) -> Path:
         if not p.is_file():
             raise SceneError(str(p), "<file>", "no such scene file")
         return p
-    root = resources.files("ca3p_msgs_py") / "data" / "scenes"
+    root = DATA_DIR / "scenes"
     candidate = root / f"{name_or_path}.json"
     if not candidate.is_file():
         names = shipped_scene_names()
@@ -259,7 +259,8 @@ def target_placement_problem(scene: Scene, pose, fixed_only: bool) -> str | None
     outside = ~scene.in_workspace(poly)
     if outside.any():
         corner = poly[np.argmax(outside)]
-        return (f"at {np.round(pose, 4).tolist()} puts the footprint outside the workspace x {list(scene.workspace_x)}, "
+        return (f"at {np.round(pose, 4).tolist()} puts the footprint outside the workspace "
+                f"x {list(scene.workspace_x)}, "
                 f"y {list(scene.workspace_y)} (corner at {np.round(corner, 4).tolist()})")
     for b in scene.obstacles:
         if fixed_only and b.kind != FIXED:

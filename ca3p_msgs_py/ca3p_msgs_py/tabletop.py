@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 import yaml
+
+from .paths import DATA_DIR
 
 
 @dataclass(frozen=True)
@@ -61,7 +62,7 @@ class Tabletop:
 
 
 def default_tabletop_path() -> Path:
-    return Path(str(resources.files("ca3p_msgs_py") / "data" / "tabletop.yaml"))
+    return Path(str(DATA_DIR / "tabletop.yaml"))
 
 
 def load_tabletop(path: str | Path | None = None) -> Tabletop:

@@ -1,4 +1,6 @@
-"""Test support (pure: no rclpy): a group of node processes that all end together.
+"""Test support: a group of node processes that all end together; a synthetic plan; CDR round trips.
+
+Pure (no rclpy at import; :func:`cdr_round_trip` imports ``rclpy.serialization`` when called).
 
 Example (a pytest fixture; the lead's ``tests/conftest.py`` provides it as ``processes``)::
 
@@ -17,10 +19,12 @@ cleaned, and :meth:`ProcessGroup.logs` gives each process's log for a failure me
 
 from __future__ import annotations
 
-import time
+import math
 from pathlib import Path
 
+from .plan import Plan, PlanStep
 from .process import NodeProcess, clean_shared_memory, start_node
+from .scene import Scene
 
 
 class ProcessGroup:
@@ -43,15 +47,8 @@ class ProcessGroup:
         return proc
 
     def wait_for_log(self, proc: NodeProcess, text: str, timeout: float = 20.0) -> bool:
-        """Wait until ``text`` appears in the process's log; False on timeout or when it exits."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if text in proc.log_text():
-                return True
-            if proc.poll() is not None:
-                return text in proc.log_text()
-            time.sleep(0.05)
-        return False
+        """Wait until ``text`` appears in the process's log (:meth:`NodeProcess.wait_for_output`)."""
+        return proc.wait_for_output(text, timeout)
 
     def logs(self) -> str:
         """Every process's log, each under a header line: for assertion messages."""
@@ -67,8 +64,35 @@ class ProcessGroup:
             clean_shared_memory()
         return codes
 
-    def __enter__(self) -> "ProcessGroup":
+    def __enter__(self) -> ProcessGroup:
         return self
 
     def __exit__(self, *exc) -> None:
         self.stop_all()
+
+
+def cdr_round_trip(msg):
+    """The message after real CDR serialization and back (what crosses DDS)."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    data = serialize_message(msg)
+    if not isinstance(data, bytes) or not data:
+        raise AssertionError(f"serialize_message gave {type(data).__name__} of length {len(data)}")
+    return deserialize_message(data, type(msg))
+
+
+def synthetic_plan(scene: Scene, n: int = 12, plan_id: int = 1_765_000_123_456_789_012) -> Plan:
+    """A plan-shaped value for codec and plumbing tests (not physics): the target moves along +y
+    turning slowly and switches from face 0 to face 3 halfway; every movable obstacle drifts; every
+    control field holds a distinct value."""
+    x0, y0, th0 = scene.target.pose
+    steps = []
+    for k in range(n):
+        face = 0 if k < n // 2 else 3
+        pose = (x0 + 0.001 * k, y0 + 0.01 * k, th0 + 0.02 * k)
+        obstacles = {b.name: (b.pose[0] + 0.002 * k, b.pose[1] - 0.001 * k, b.pose[2] + 0.01 * k)
+                     for b in scene.movable_obstacles}
+        steps.append(PlanStep(t=0.05 * k, pose=pose, face=face, contact_offset=0.003 * math.sin(k),
+                              rod=(pose[0] - 0.04, pose[1] - 0.0675), f_n=0.02 + 0.001 * k, f_t=-0.004 + 0.0005 * k,
+                              slide_rate=0.0001 * k, obstacles=obstacles, face_switch=k == n // 2))
+    return Plan(scene=scene.name, planner="ca3p", steps=steps, step_time=0.05, plan_id=plan_id)

@@ -3,7 +3,7 @@
 # z = 0 on the table top, z up). A scene file's robot.base_pose overrides robot.base_pose.
 robot:
   # planar pose [x, y, yaw] of the UR5 base frame in world; the base stands on the table
-  base_pose: [0.25, -0.25, 1.5707963267948966]
+  base_pose: [0.275, -0.18, 1.5707963267948966]
   rod: {diameter: 0.015, length: 0.25}  # Φ15 × 250 mm rod held vertically at the tool flange
 camera:
   # camera optical frame (REP 103: z forward, x right, y down) in world: position and the
