@@ -16,7 +16,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*")),
     ],
-    install_requires=["setuptools"],
+    install_requires=["setuptools", "mcap", "pyyaml", "numpy", "opencv-python-headless"],
     zip_safe=False,
     maintainer="CA3P suite developers",
     maintainer_email="ca3p@example.com",
@@ -24,7 +24,12 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            
+            "ca3p-record = ca3p_bringup.record_node:main",
+            "record = ca3p_bringup.record_node:main",
+            "ca3p-replay = ca3p_bringup.replay:main",
+            "replay = ca3p_bringup.replay:main",
+            "ca3p-bringup = ca3p_bringup.bringup:main",
+            "bringup = ca3p_bringup.bringup:main",
         ],
     },
 )

@@ -1,0 +1,193 @@
+"""MCAP writer in the ``ros2`` profile: serialized (CDR) messages, schemas, QoS metadata (pure: no rclpy).
+
+:class:`Recorder` writes what ``ros2 bag record -s mcap`` writes and ``ros2 bag play``, Foxglove
+and the ``mcap`` tools read: header profile ``ros2``; per type a ``ros2msg`` schema named
+``pkg/msg/Type`` (:mod:`ca3p_bringup.schemas`); per topic a channel with message encoding ``cdr``
+and metadata ``offered_qos_profiles`` (rosbag2's YAML, :mod:`ca3p_bringup.qos_yaml`) and
+``topic_type_hash``; zstd chunks with message indexes, statistics and a summary. One metadata
+record ``ca3p_recording`` says who wrote the file.
+
+Crash safety: a chunk is closed and handed to the OS when it reaches ``chunk_size`` bytes or
+when ``flush_period_s`` has passed since the last one (:meth:`Recorder.maybe_flush`, also called
+from every :meth:`Recorder.write`), so a process killed with SIGKILL leaves a file whose every
+complete chunk reads (``mcap`` non-seeking reader; :func:`ca3p_bringup.bag_reader.read_messages`
+recovers it) and loses at most about the last ``flush_period_s`` of data.
+
+Times are integer nanoseconds: ``log_time`` = when the recorder received the message (wall clock,
+as rosbag2), ``publish_time`` = when it was sent (the DDS source timestamp where known).
+
+Example::
+
+    from rclpy.serialization import serialize_message   # the caller serializes
+    with Recorder("run.mcap") as rec:
+        ch = rec.add_channel("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", [QosRecord()])
+        rec.write(ch, serialize_message(msg), log_time_ns=time.time_ns())
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import mcap
+from mcap.writer import CompressionType, IndexType, Writer
+
+from .qos_yaml import QosRecord, profiles_to_yaml
+from .schemas import SCHEMA_ENCODING, normalize_type, schema_text, type_hash
+
+PROFILE = "ros2"
+MESSAGE_ENCODING = "cdr"
+LIBRARY = f"ca3p_bringup recorder (mcap-python {getattr(mcap, '__version__', '?')})"
+_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+
+
+@dataclass
+class ChannelInfo:
+    """One written channel and what has been written to it."""
+
+    channel_id: int
+    topic: str
+    type_name: str
+    count: int = 0
+    bytes: int = 0
+    first_log_ns: int | None = None
+    last_log_ns: int | None = None
+
+
+class Recorder:
+    """Writes one MCAP file. Thread-safe; every method raises ``ValueError`` once closed.
+
+    ``chunk_size``: bytes of messages per chunk (uncompressed); ``flush_period_s``: the longest
+    a message waits in memory before its chunk is written; ``compression``: ``zstd``, ``lz4`` or
+    ``none``; ``metadata``: extra key/value strings for the ``ca3p_recording`` metadata record.
+    """
+
+    def __init__(self, path: str | Path, *, chunk_size: int = 1 << 20, flush_period_s: float = 1.0,
+                 compression: str = "zstd", metadata: dict[str, str] | None = None):
+        if compression not in _COMPRESSION:
+            raise ValueError(f"compression must be one of {sorted(_COMPRESSION)}, got {compression!r}")
+        if chunk_size <= 0:
+            raise ValueError(f"chunk_size must be positive, got {chunk_size}")
+        if not flush_period_s > 0:
+            raise ValueError(f"flush_period_s must be positive, got {flush_period_s}")
+        self.path = Path(path)
+        if self.path.parent and not self.path.parent.exists():
+            raise FileNotFoundError(f"folder of the recording {self.path} does not exist")
+        self.flush_period_s = float(flush_period_s)
+        self._lock = threading.RLock()
+        self._stream = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        self._writer = Writer(self._stream, chunk_size=int(chunk_size), compression=_COMPRESSION[compression],
+                              index_types=IndexType.CHUNK | IndexType.MESSAGE | IndexType.METADATA)
+        self._writer.start(profile=PROFILE, library=LIBRARY)
+        info = {"writer": LIBRARY, "host": socket.gethostname(), "pid": str(os.getpid()),
+                "start_time_ns": str(time.time_ns())}
+        info.update({str(k): str(v) for k, v in (metadata or {}).items()})
+        self._writer.add_metadata("ca3p_recording", info)
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[tuple, ChannelInfo] = {}
+        self._by_id: dict[int, ChannelInfo] = {}
+        self._last_flush = time.monotonic()
+        self._closed = False
+        self._writer.flush()
+
+    # ------------------------------------------------------------------ channels
+    def add_channel(self, topic: str, type_name: str, qos_profiles: list[QosRecord] | tuple = (),
+                    metadata: dict[str, str] | None = None) -> int:
+        """Register ``topic`` with message type ``type_name``; returns its channel id (the same id
+        for the same topic, type and ``metadata``). ``metadata`` adds channel metadata keys (the
+        recorder's PNG image channel on ``<topic>/compressed`` stays apart from a camera's own
+        ``CompressedImage`` topic of that name)."""
+        if not topic or not topic.startswith("/"):
+            raise ValueError(f"topic {topic!r} must be an absolute ROS name (start with '/')")
+        full_type = normalize_type(type_name)
+        with self._lock:
+            self._check_open()
+            extra = {str(k): str(v) for k, v in (metadata or {}).items()}
+            key = (topic, full_type, tuple(sorted(extra.items())))
+            if key in self._channels:
+                return self._channels[key].channel_id
+            if full_type not in self._schemas:
+                self._schemas[full_type] = self._writer.register_schema(
+                    name=full_type, encoding=SCHEMA_ENCODING, data=schema_text(full_type).encode())
+            meta = {"offered_qos_profiles": profiles_to_yaml(list(qos_profiles))}
+            digest = type_hash(full_type)
+            if digest:
+                meta["topic_type_hash"] = digest
+            meta.update(extra)
+            cid = self._writer.register_channel(topic=topic, message_encoding=MESSAGE_ENCODING,
+                                                schema_id=self._schemas[full_type], metadata=meta)
+            info = ChannelInfo(cid, topic, full_type)
+            self._channels[key] = info
+            self._by_id[cid] = info
+            return cid
+
+    @property
+    def channels(self) -> list[ChannelInfo]:
+        """Every channel registered so far, with its counts."""
+        with self._lock:
+            return list(self._by_id.values())
+
+    # ------------------------------------------------------------------ messages
+    def write(self, channel_id: int, data: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+        """Append one serialized message (CDR bytes) to ``channel_id``."""
+        log_time_ns = int(log_time_ns)
+        if log_time_ns < 0:
+            raise ValueError(f"log_time_ns must be >= 0, got {log_time_ns}")
+        with self._lock:
+            self._check_open()
+            info = self._by_id.get(channel_id)
+            if info is None:
+                raise ValueError(f"channel id {channel_id} was not registered with add_channel")
+            self._writer.add_message(channel_id=channel_id, log_time=log_time_ns, data=bytes(data),
+                                     publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
+                                     sequence=info.count)
+            info.count += 1
+            info.bytes += len(data)
+            info.first_log_ns = log_time_ns if info.first_log_ns is None else min(info.first_log_ns, log_time_ns)
+            info.last_log_ns = log_time_ns if info.last_log_ns is None else max(info.last_log_ns, log_time_ns)
+            self.maybe_flush()
+
+    def maybe_flush(self) -> bool:
+        """Write the open chunk if ``flush_period_s`` has passed since the last write-out; True if it did."""
+        with self._lock:
+            if self._closed or time.monotonic() - self._last_flush < self.flush_period_s:
+                return False
+            self.flush()
+            return True
+
+    def flush(self) -> None:
+        """Close the open chunk (if it holds messages) and hand everything to the OS (no fsync)."""
+        with self._lock:
+            self._check_open()
+            self._writer.flush()
+            self._last_flush = time.monotonic()
+
+    # ------------------------------------------------------------------ end
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def close(self) -> None:
+        """Write the summary (statistics, indexes) and close the file; a second call does nothing."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            try:
+                self._writer.finish()
+            finally:
+                self._stream.close()
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise ValueError(f"recording {self.path} is closed")
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
