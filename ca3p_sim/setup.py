@@ -20,11 +20,15 @@ setup(
     zip_safe=False,
     maintainer="CA3P suite developers",
     maintainer_email="ca3p@example.com",
-    description="pybullet simulation of the UR5 tabletop with the rod pusher, the bodies with ArUco markers, and a camera.",
+    description=("pybullet simulation of the UR5 tabletop with the rod pusher, the bodies with ArUco markers, "
+                 "and a camera."),
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            
+            "sim_node = ca3p_sim.node:main",
+            "ca3p-sim-node = ca3p_sim.node:main",
+            "ca3p-sim = ca3p_sim.node:main",
+            "ca3p-sim-bench = ca3p_sim.bench:main",
         ],
     },
 )

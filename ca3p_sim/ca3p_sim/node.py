@@ -1,0 +1,292 @@
+"""ROS 2 node of the simulation (the only rclpy module of ca3p_sim): ``ros2 run ca3p_sim sim_node``.
+
+A loop thread owns the :class:`~ca3p_sim.world.SimWorld`: it steps the physics, paced by
+``real_time_factor`` (0: as fast as possible) and, with ``lockstep``, by the pusher commands
+(each command allows ``lockstep_period`` s more sim time; before the first command the sim runs
+freely; with no command for ``lockstep_wait`` wall seconds it goes on anyway). It publishes
+``/clock`` (at most 100 Hz), the camera image (rgb8) and CameraInfo (sensor-data QoS), the
+latched camera pose, the ground-truth scene, the rod tip pose, joint states and the arm's
+markers, every message stamped with sim time. The command watchdog (``command_timeout`` s of
+sim time) stops the arm when commands stop. ``sim/reset`` (std_srvs/Trigger) restores the
+scene's initial state.
+"""
+
+from __future__ import annotations
+
+import array
+import threading
+import time
+
+import numpy as np
+import rclpy
+from ca3p_msgs_py.codecs.plan_request import velocity_from_twist
+from ca3p_msgs_py.codecs.scene_markers import scene_to_markers
+from ca3p_msgs_py.codecs.time import ns_to_time
+from ca3p_msgs_py.ros.qos import qos_for
+from ca3p_msgs_py.scene_io import DEFAULT_SCENE, load_scene
+from ca3p_msgs_py.tabletop import load_tabletop
+from geometry_msgs.msg import Point, PoseStamped, TwistStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import CameraInfo, Image, JointState
+from std_srvs.srv import Trigger
+from visualization_msgs.msg import Marker, MarkerArray
+
+from ca3p_msgs_py import names
+
+from . import frames, ur5
+from .world import SimWorld
+
+PARAMETERS = {  # name: (default, description)
+    "scene": (DEFAULT_SCENE, "ca3p-scene/1 file path or shipped scene name"),
+    "tabletop": ("", "tabletop.yaml path ('' = the one shipped with ca3p_msgs_py)"),
+    "physics_rate": (240.0, "physics steps per second of sim time (Hz)"),
+    "camera_rate": (15.0, "camera images per second of sim time (Hz); 0 = no camera"),
+    "camera_width": (640, "image width (px); K scales with it"),
+    "camera_height": (480, "image height (px); K scales with it"),
+    "renderer": ("auto", "'egl' (EGL plugin, Mesa software rendering), 'tiny' (CPU) or 'auto'"),
+    "real_time_factor": (1.0, "sim seconds per wall second; 0 = as fast as possible"),
+    "lockstep": (False, "advance only as far as the pusher commands allow (deterministic tests)"),
+    "lockstep_period": (0.04, "sim time (s) each received command allows in lockstep"),
+    "lockstep_wait": (2.0, "wall seconds without a command after which lockstep advances anyway; 0 = never"),
+    "command_timeout": (0.2, "sim seconds without a pusher command before the arm is stopped"),
+    "clock_rate": (100.0, "/clock messages per sim second (Hz, at most 100)"),
+    "state_rate": (50.0, "rod tip pose, joint states and ground truth per sim second (Hz)"),
+    "markers_rate": (10.0, "arm and rod markers per sim second (Hz)"),
+    "seed": (0, "random seed of the simulation"),
+}
+
+
+def _ns(t: float) -> int:
+    return int(round(t * 1e9))
+
+
+class SimNode(Node):
+    """The simulation node (see the module doc)."""
+
+    def __init__(self, **kwargs):
+        super().__init__("ca3p_sim", **kwargs)
+        for name, (default, text) in PARAMETERS.items():
+            self.declare_parameter(name, default, ParameterDescriptor(description=text))
+        p = {name: self.get_parameter(name).value for name in PARAMETERS}
+        self.p = p
+        self._scene = load_scene(p["scene"])
+        self._tabletop = load_tabletop(p["tabletop"] or None)
+        # the loop thread builds, steps, renders and closes the world: the EGL context lives in it
+        self._ready = threading.Event()
+        self._build_error: BaseException | None = None
+        self._stop = threading.Event()
+        self._go = threading.Event()  # set once publishers and callbacks exist
+        self._thread = threading.Thread(target=self._loop, name="ca3p_sim_loop", daemon=True)
+        self._thread.start()
+        self._ready.wait()
+        if self._build_error is not None:
+            raise self._build_error
+        scene = self._scene
+        self.get_logger().info(f"scene {scene.name!r}, renderer {self.world.renderer}, physics {p['physics_rate']} Hz, "
+                               f"camera {p['camera_rate']} Hz {p['camera_width']}x{p['camera_height']}, real-time "
+                               f"factor {p['real_time_factor']}, lockstep {p['lockstep']}")
+        pub = self.create_publisher
+        self.pub_clock = pub(Clock, names.CLOCK, qos_for(names.CLOCK))
+        self.pub_image = pub(Image, names.CAMERA_IMAGE, qos_for(names.CAMERA_IMAGE))
+        self.pub_info = pub(CameraInfo, names.CAMERA_INFO, qos_for(names.CAMERA_INFO))
+        self.pub_cam_pose = pub(PoseStamped, names.CAMERA_POSE, qos_for(names.CAMERA_POSE))
+        self.pub_truth = pub(MarkerArray, names.SCENE_GROUND_TRUTH, qos_for(names.SCENE_GROUND_TRUTH))
+        self.pub_tip = pub(PoseStamped, names.ROD_TIP_POSE, qos_for(names.ROD_TIP_POSE))
+        self.pub_joints = pub(JointState, names.JOINT_STATES, qos_for(names.JOINT_STATES))
+        self.pub_robot = pub(MarkerArray, names.ROBOT_MARKERS, qos_for(names.ROBOT_MARKERS))
+        self.create_subscription(TwistStamped, names.PUSHER_COMMAND, self._on_command, qos_for(names.PUSHER_COMMAND))
+        self.create_service(Trigger, names.SIM_RESET, self._on_reset)
+        self._lock = threading.Lock()
+        self._pending_v = None  # newest command not yet applied
+        self._n_commands = 0
+        self._allowed = 0.0  # lockstep: sim time the commands allow
+        self._last_cmd_wall = time.monotonic()
+        self._reset_events: list[threading.Event] = []
+        self._publish_camera_pose()
+        self._go.set()
+
+    # ------------------------------------------------------------------ callbacks
+    def _on_command(self, msg) -> None:
+        try:
+            v, _ = velocity_from_twist(msg)
+        except ValueError as exc:
+            self.get_logger().warning(f"pusher command ignored: {exc}", throttle_duration_sec=2.0)
+            return
+        with self._lock:
+            self._pending_v = v
+            self._n_commands += 1
+            self._last_cmd_wall = time.monotonic()
+            self._allowed = max(self._allowed, self.world.time) + float(self.p["lockstep_period"])
+
+    def _on_reset(self, request, response):
+        done = threading.Event()
+        with self._lock:
+            self._reset_events.append(done)
+        response.success = bool(done.wait(10.0))
+        response.message = "scene reset to its initial state" if response.success else "reset timed out"
+        return response
+
+    # ------------------------------------------------------------------ loop
+    def _loop(self) -> None:
+        p = self.p
+        try:
+            self.world = SimWorld(self._scene, self._tabletop, renderer=p["renderer"],
+                                  physics_hz=float(p["physics_rate"]), seed=int(p["seed"]),
+                                  width=int(p["camera_width"]), height=int(p["camera_height"]))
+        except Exception as exc:  # noqa: BLE001 - handed to the constructor, which raises it
+            self._build_error = exc
+            self._ready.set()
+            return
+        self._ready.set()
+        try:
+            while not self._go.wait(0.1):
+                if self._stop.is_set():
+                    return
+            self._run()
+        except Exception as exc:  # noqa: BLE001 - report, then end the process cleanly
+            self.get_logger().error(f"simulation loop failed: {exc!r}")
+            self._stop.set()
+            rclpy.try_shutdown()
+        finally:
+            self.world.close()
+
+    def _run(self) -> None:
+        w, p = self.world, self.p
+        rtf = float(p["real_time_factor"])
+        periods = {k: (1.0 / float(p[r]) if float(p[r]) > 0 else None) for k, r in
+                   (("clock", "clock_rate"), ("camera", "camera_rate"), ("state", "state_rate"),
+                    ("markers", "markers_rate"))}
+        if periods["clock"] is not None:
+            periods["clock"] = max(periods["clock"], 0.01)  # at most 100 Hz
+        due = {k: 0.0 for k in periods}
+        last_cmd_sim = -1e9
+        wall0, sim0 = time.monotonic(), w.time
+        while not self._stop.is_set() and rclpy.ok():
+            with self._lock:
+                v, self._pending_v = self._pending_v, None
+                resets, self._reset_events = self._reset_events, []
+                n_cmd, allowed, idle = self._n_commands, self._allowed, time.monotonic() - self._last_cmd_wall
+            if resets:
+                w.reset()
+                last_cmd_sim = -1e9
+                for ev in resets:
+                    ev.set()
+            if v is not None:
+                w.set_pusher_velocity(v)
+                last_cmd_sim = w.time
+            if p["lockstep"] and n_cmd > 0 and w.time + 0.5 * w.dt >= allowed:
+                wait = float(p["lockstep_wait"])
+                if wait <= 0 or idle < wait:
+                    time.sleep(0.0005)
+                    wall0, sim0 = time.monotonic(), w.time
+                    continue
+            if rtf > 0:
+                ahead = (w.time - sim0) / rtf - (time.monotonic() - wall0)
+                if ahead > 0:
+                    time.sleep(min(ahead, 0.05))
+                    continue
+            if w.time - last_cmd_sim > float(p["command_timeout"]) and np.any(w.pusher_velocity != 0.0):
+                w.set_pusher_velocity((0.0, 0.0, 0.0))  # watchdog: commands stopped
+            w.step()
+            t = w.time
+            for key, period in periods.items():
+                if period is not None and t + 1e-9 >= due[key]:
+                    # the clock never faster than its rate; the others keep their mean rate
+                    due[key] = t + period - 1e-9 if key == "clock" else max(due[key] + period, t)
+                    getattr(self, f"_publish_{key}")(t)
+
+    # ------------------------------------------------------------------ publishing
+    def _publish_clock(self, t: float) -> None:
+        self.pub_clock.publish(Clock(clock=ns_to_time(_ns(t))))
+
+    def _publish_camera(self, t: float) -> None:
+        rgb, _ = self.world.render()
+        stamp = ns_to_time(_ns(t))
+        c = self.world.camera
+        img = Image()
+        img.header.stamp, img.header.frame_id = stamp, names.CAMERA_OPTICAL_FRAME
+        img.height, img.width, img.encoding, img.is_bigendian, img.step = int(c.height), int(c.width), "rgb8", 0, \
+            int(3 * c.width)
+        img.data = array.array("B", rgb.tobytes())
+        info = CameraInfo(**self.world.camera.camera_info_fields())
+        info.header = img.header
+        self.pub_image.publish(img)
+        self.pub_info.publish(info)
+
+    def _publish_camera_pose(self) -> None:
+        t = self.world.camera.T_world_optical
+        msg = PoseStamped()
+        msg.header.stamp, msg.header.frame_id = ns_to_time(_ns(self.world.time)), names.WORLD_FRAME
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in t[:3, 3])
+        q = frames.quaternion_from_matrix(t[:3, :3])
+        msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z, msg.pose.orientation.w = q
+        self.pub_cam_pose.publish(msg)
+
+    def _publish_state(self, t: float) -> None:
+        w = self.world
+        stamp = ns_to_time(_ns(t))
+        q, qd = w.joint_positions(), w.joint_velocities()
+        js = JointState(name=list(ur5.JOINT_NAMES), position=[float(v) for v in q], velocity=[float(v) for v in qd])
+        js.header.stamp = stamp
+        self.pub_joints.publish(js)
+        f = w.link_frames_world()[6]
+        tip = f[:3, 3] + w.rod_length * f[:3, 2]
+        msg = PoseStamped()
+        msg.header.stamp, msg.header.frame_id = stamp, names.WORLD_FRAME
+        msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in tip)
+        o = frames.quaternion_from_matrix(f[:3, :3])
+        msg.pose.orientation.x, msg.pose.orientation.y, msg.pose.orientation.z, msg.pose.orientation.w = o
+        self.pub_tip.publish(msg)
+        truth = w.scene.with_poses(w.body_poses())
+        self.pub_truth.publish(scene_to_markers(truth, stamps_ns=_ns(t)))
+
+    def _publish_markers(self, t: float) -> None:
+        w = self.world
+        out = MarkerArray()
+        stamp = ns_to_time(_ns(t))
+        for i, (a, b, part) in enumerate(frames.arm_segments(w.link_frames_world(), w.rod_length)):
+            m = Marker()
+            m.header.stamp, m.header.frame_id = stamp, names.WORLD_FRAME
+            m.ns, m.id, m.type, m.action = part, i, Marker.LINE_LIST, Marker.ADD
+            m.points = [Point(x=float(a[0]), y=float(a[1]), z=float(a[2])),
+                        Point(x=float(b[0]), y=float(b[1]), z=float(b[2]))]
+            width = w.tabletop.rod_diameter if part == "rod" else 0.08
+            m.scale.x = float(width)
+            m.pose.orientation.w = 1.0
+            m.color.r, m.color.g, m.color.b, m.color.a = (0.95, 0.9, 0.6, 1.0) if part == "rod" else (0.4, 0.55, 0.8,
+                                                                                                      0.8)
+            out.markers.append(m)
+        self.pub_robot.publish(out)
+
+    def close(self) -> None:
+        """Stop the loop thread (it closes the world)."""
+        self._stop.set()
+        self._thread.join(timeout=10.0)
+
+
+def main(args=None) -> None:
+    """Entry point of ``sim_node`` / ``ca3p-sim-node``."""
+    from ca3p_msgs_py.environment import apply_to_current_process
+
+    apply_to_current_process()
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = SimNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()
