@@ -25,12 +25,13 @@ Every array-capable function broadcasts over arrays of ``s``, ``f_n``, ``f_t``, 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from ca3p_msgs_py.scene import Body
 
 from ca3p_msgs_py import geometry
-from ca3p_msgs_py.scene import Body
 
 #: Rod (pusher disc) radius (m).
 ROD_RADIUS = 0.0075
@@ -126,6 +127,7 @@ class PushedBody:
                 raise ValueError(f"PushedBody.{name} must be finite and positive, got {val!r}")
         object.__setattr__(self, "vertices", v)
         object.__setattr__(self, "centroid", np.asarray(self.centroid, float).reshape(2))
+        object.__setattr__(self, "_cxy", (float(self.centroid[0]), float(self.centroid[1])))
         w = np.roll(v, -1, axis=0)
         e = w - v
         length = np.linalg.norm(e, axis=1)
@@ -140,7 +142,7 @@ class PushedBody:
         object.__setattr__(self, "faces", faces)
 
     @classmethod
-    def from_body(cls, body: Body, target_mass: float, mu: float) -> "PushedBody":
+    def from_body(cls, body: Body, target_mass: float, mu: float) -> PushedBody:
         """Build from a scene body; ``target_mass`` (kg) sets the scale, ``mu`` the pusher-slider friction."""
         shape = body.shape
         return cls(
@@ -280,15 +282,25 @@ class PushedBody:
     def centroid_pose(self, pose) -> np.ndarray:
         """Centroid-frame pose ``(x, y, theta)`` in world from a scene body-frame pose (broadcasts)."""
         p = np.asarray(pose, float)
+        cx, cy = self._cxy
+        if p.ndim == 1:
+            if cx == 0.0 and cy == 0.0:
+                return p.copy()
+            c, s = math.cos(p[2]), math.sin(p[2])
+            return np.array([p[0] + c * cx - s * cy, p[1] + s * cx + c * cy, p[2]])
         c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
-        cx, cy = self.centroid
         return np.stack([p[..., 0] + c * cx - s * cy, p[..., 1] + s * cx + c * cy, p[..., 2]], axis=-1)
 
     def body_pose(self, centroid_pose) -> np.ndarray:
         """Scene body-frame pose from a centroid-frame pose (inverse of :meth:`centroid_pose`)."""
         p = np.asarray(centroid_pose, float)
+        cx, cy = self._cxy
+        if p.ndim == 1:
+            if cx == 0.0 and cy == 0.0:
+                return p.copy()
+            c, s = math.cos(p[2]), math.sin(p[2])
+            return np.array([p[0] - c * cx + s * cy, p[1] - s * cx - c * cy, p[2]])
         c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
-        cx, cy = self.centroid
         return np.stack([p[..., 0] - c * cx + s * cy, p[..., 1] - s * cx - c * cy, p[..., 2]], axis=-1)
 
     def rollout(self, pose, face, s, f_n, f_t, slide_rate, dt: float = STEP_TIME, substeps: int = SUBSTEPS):
@@ -299,20 +311,63 @@ class PushedBody:
         Euler sub-steps (the contact point moves with ``s``). Returns ``(pose, s)`` at ``t + dt``, the pose
         again in the scene body frame. ``s`` is not clipped to the face.
         """
+        poses, offsets = self.rollout_path(pose, face, s, f_n, f_t, slide_rate, dt, substeps)
+        return poses[-1], offsets[-1]
+
+    def rollout_path(self, pose, face, s, f_n, f_t, slide_rate, dt: float = STEP_TIME, substeps: int = SUBSTEPS):
+        """:meth:`rollout` with every sub-step: ``(poses (substeps+1, ..., 3), s (substeps+1, ...))``.
+
+        ``poses[0]`` is the start pose and ``poses[-1]`` exactly what :meth:`rollout` returns.
+        """
+        if np.ndim(pose) == 1 and all(np.ndim(v) == 0 for v in (face, s, f_n, f_t, slide_rate)):
+            return self._rollout_scalar(pose, int(face), float(s), float(f_n), float(f_t), float(slide_rate),
+                                        dt, substeps)
         x = self.centroid_pose(pose)
         s = np.asarray(s, float)
         rate = np.asarray(slide_rate, float)
         h = dt / substeps
+        xs, ss = [x], [s]
         for _ in range(substeps):
             xi = self.twist(face, s, f_n, f_t)
             x, xi = np.broadcast_arrays(x, xi)
             c, sn = np.cos(x[..., 2]), np.sin(x[..., 2])
             x = x + h * np.stack([c * xi[..., 0] - sn * xi[..., 1], sn * xi[..., 0] + c * xi[..., 1], xi[..., 2]], -1)
             s = s + h * rate
-        return self.body_pose(x), s
+            xs.append(x)
+            ss.append(s)
+        shape = np.broadcast_shapes(*(a.shape for a in xs[1:]))
+        xs = np.stack([np.broadcast_to(a, shape) for a in xs])
+        ss = np.stack(np.broadcast_arrays(*ss))
+        return self.body_pose(xs), ss
+
+    def _rollout_scalar(self, pose, face, s, f_n, f_t, rate, dt, substeps):
+        """:meth:`rollout_path` for one scalar input, in plain floats (the planner's hot path)."""
+        mx, my = self._mid[face]
+        tx, ty = self._tan[face]
+        nx, ny = -ty, tx
+        k, ic2 = self.scale, 1.0 / self.c**2
+        x, y, th = (float(v) for v in self.centroid_pose(pose))
+        fx, fy = k * (f_n * nx + f_t * tx), k * (f_n * ny + f_t * ty)
+        h = dt / substeps
+        xs, ss = [(x, y, th)], [s]
+        for _ in range(substeps):
+            px, py = mx + s * tx, my + s * ty
+            om = k * ic2 * (f_n * (px * ny - py * nx) + f_t * (px * ty - py * tx))
+            c, sn = math.cos(th), math.sin(th)
+            x, y, th = x + h * (c * fx - sn * fy), y + h * (sn * fx + c * fy), th + h * om
+            s = s + h * rate
+            xs.append((x, y, th))
+            ss.append(s)
+        return self.body_pose(np.array(xs)), ss
 
     def rod_position(self, pose, face, s) -> np.ndarray:
         """Rod axis in world (m): contact point ``- ROD_RADIUS n``, for a scene body-frame ``pose``."""
+        if np.ndim(pose) == 1 and np.ndim(face) == 0 and np.ndim(s) == 0:
+            (mx, my), (tx, ty) = self._mid[face], self._tan[face]
+            qx, qy = mx + s * tx + ROD_RADIUS * ty, my + s * ty - ROD_RADIUS * tx  # n = (-ty, tx)
+            x, y, th = self.centroid_pose(pose)
+            c, sn = math.cos(th), math.sin(th)
+            return np.array([x + c * qx - sn * qy, y + sn * qx + c * qy])
         q = self.contact_point(face, s) - ROD_RADIUS * self._nrm[face]
         x = self.centroid_pose(pose)
         c, sn = np.cos(x[..., 2]), np.sin(x[..., 2])

@@ -4,8 +4,9 @@ import math
 
 import numpy as np
 import pytest
-
+from ca3p_msgs_py.geometry import box_vertices
 from ca3p_msgs_py.scene import MOVABLE, TARGET, Body, Shape
+
 from ca3p_planner import mechanics as m
 
 BACK = 2  # the box's -x face: pushing on it drives the slider along +body x
@@ -75,7 +76,9 @@ def test_motion_cone_edges_are_the_friction_cone_edges(slider):
     down = slider.pusher_velocity(BACK, s, 1.0, 0.3, 0.0)
     assert up[1] / up[0] == pytest.approx(g_t, rel=1e-12)
     assert down[1] / down[0] == pytest.approx(g_b, rel=1e-12)
-    assert g_b < 0 < g_t
+    assert g_b < g_t
+    g_t0, g_b0 = slider.motion_cone(BACK, 0.0)  # centred: symmetric cone, slope mu (c^2 + p_x^2) / c^2
+    assert g_t0 == pytest.approx(-g_b0) and g_t0 == pytest.approx(0.3 * (slider.c**2 + 0.035**2) / slider.c**2)
 
 
 @pytest.mark.parametrize("face", [0, 1, 2, 3])
@@ -135,9 +138,10 @@ def test_minimum_turning_radius_at_cone_edge(slider):
     # circle through three far-apart points of the flat output's path
     a, b, c = pts[0], pts[15], pts[29]
     ab, bc, ca = np.linalg.norm(b - a), np.linalg.norm(c - b), np.linalg.norm(a - c)
-    area = abs(np.cross(b - a, c - a)) / 2
+    area = abs((b - a)[0] * (c - a)[1] - (b - a)[1] * (c - a)[0]) / 2
     assert ab * bc * ca / (4 * area) == pytest.approx(radius, rel=2e-3)  # Euler sub-steps: small error
-    assert pose[2] < 0  # f_t along +t = -y pushes the slider's back to -y: it turns clockwise
+    # f_t along +t = -y at the back (p = (-r, 0)): torque -r * (-0.3 f_n) > 0, counter-clockwise
+    assert pose[2] > 0
 
 
 def test_broadcasting_and_poses():
@@ -167,3 +171,27 @@ def test_broadcasting_and_poses():
     xi = body.twist(0, s, 0.1, 0.02)
     assert np.einsum("kij,kj->ki", J, xi) == pytest.approx(body.pusher_velocity(0, s, 0.1, 0.02, 0.0) @ np.stack(
         [body.faces[0].normal_in, body.faces[0].tangent], 1))
+
+
+def test_scalar_rollout_equals_array_rollout(slider):
+    pose = np.array([0.2, 0.1, 0.4])
+    for face in range(4):
+        one, s1 = slider.rollout(pose, face, 0.013, 0.17, -0.05, 0.1)
+        arr, s2 = slider.rollout(pose, face, np.array([0.013]), 0.17, -0.05, 0.1)
+        assert one == pytest.approx(arr[0], abs=1e-15) and s1 == pytest.approx(s2[0], abs=1e-15)
+        assert isinstance(s1, float)
+
+
+def test_rollout_path_and_bad_input(slider):
+    poses, offsets = slider.rollout_path([0.1, 0.2, 0.3], BACK, 0.01, 0.2, 0.02, 0.05)
+    assert poses.shape == (m.SUBSTEPS + 1, 3) and len(offsets) == m.SUBSTEPS + 1
+    assert poses[0] == pytest.approx([0.1, 0.2, 0.3])
+    end, s_end = slider.rollout([0.1, 0.2, 0.3], BACK, 0.01, 0.2, 0.02, 0.05)
+    assert np.array_equal(poses[-1], end) and offsets[-1] == s_end == pytest.approx(0.01 + 0.05 * m.STEP_TIME)
+    # each sub-step moves about 0.2 m/s * 0.01 s = 2 mm
+    steps = np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1)
+    assert steps == pytest.approx(np.full(m.SUBSTEPS, 0.2 * m.STEP_TIME / m.SUBSTEPS), rel=0.05)
+    with pytest.raises(ValueError, match="convex"):
+        m.PushedBody(np.array([[0.0, 0.0], [0.0, 0.1], [0.1, 0.0]]), np.zeros(2), 0.03, 1.0, 0.3)  # clockwise
+    with pytest.raises(ValueError, match="c must"):
+        m.PushedBody(box_vertices(0.1, 0.1), np.zeros(2), float("nan"), 1.0, 0.3)
