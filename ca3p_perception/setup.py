@@ -24,7 +24,9 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            
+            "perception_node = ca3p_perception.node:main",
+            "ca3p-perception-node = ca3p_perception.node:main",
+            "ca3p-perception-bench = ca3p_perception.bench:main",
         ],
     },
 )
