@@ -16,7 +16,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", glob("config/*")),
     ],
-    install_requires=["setuptools", "mcap", "pyyaml", "numpy", "opencv-python-headless"],
+    install_requires=["setuptools", "mcap", "pyyaml", "numpy", "opencv-python-headless", "pillow"],
     zip_safe=False,
     maintainer="CA3P suite developers",
     maintainer_email="ca3p@example.com",

@@ -26,4 +26,4 @@ aruco:
     id: 0
     size: 0.05
     # marker centre and yaw on the table top (z = 0), outside the paper workspace
-    pose: [-0.06, 0.55, 0.0]
+    pose: [-0.06, 0.50, 0.0]
