@@ -1,0 +1,346 @@
+"""Execution of a whole plan: a pure state machine the controller node drives with ``tick``.
+
+Phases (:class:`Phase`): ``approach`` (free motion of the rod to a pre-contact point ``standoff`` short of
+the first contact, lifted over the bodies unless it is already close), ``contact`` (slow motion along the
+face's inward normal until the rod touches), ``push`` (MPC tracking of the face segment's re-timed
+nominal), ``switch`` (retreat, lift above the bodies, move over the next face's pre-contact point, lower;
+then ``contact`` and ``push`` again), ``retreat`` (final retreat and lift), ``done``; ``failed`` with an
+explicit :class:`Failure` and ``replan_needed``. Speeds: ``free_speed`` in free motion,
+``approach_speed`` while closing in, ``contact_speed_limit`` while pushing.
+
+World frame, SI; rod commands are the rod tip's velocity (x, y, z) in ``world``. No ROS in here.
+"""
+
+from __future__ import annotations
+
+import enum
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from ca3p_msgs_py.geometry import wrap_angle
+from ca3p_msgs_py.plan import Plan
+from ca3p_planner.mechanics import PushedBody
+
+from .estimator import StateEstimator
+from .mpc import FamilyMPC, MPCConfig, rod_velocity_world
+from .retime import Segment, segments_from_plan
+
+
+class Phase(enum.StrEnum):
+    APPROACH = "approach"
+    CONTACT = "contact"
+    PUSH = "push"
+    SWITCH = "switch"
+    RETREAT = "retreat"
+    DONE = "done"
+    FAILED = "failed"
+
+
+class Failure(enum.StrEnum):
+    TRACKING_ERROR = "tracking_error"  # error to the nominal above the threshold
+    CONTACT_LOST = "contact_lost"  # rod away from the face for too long, or beyond its end
+    OBSTACLE_DEVIATION = "obstacle_deviation"  # an obstacle far from where the plan predicted it
+    NO_CONTACT = "no_contact"  # the slow approach travelled its limit without touching
+    STALE_PERCEPTION = "stale_perception"  # no camera frame for too long
+
+
+class PlanRejected(ValueError):
+    """The executor refuses a plan: not the one it asked for, or its start is far from the current state."""
+
+
+@dataclass
+class ExecutorConfig:
+    """Execution settings (SI). Replan thresholds: ``max_position_error`` / ``max_angle_error`` (raised to 1.25 x
+    a segment's start error for ``tracking_grace`` s), contact loss (``contact_loss_gap`` for
+    ``contact_loss_time``, or the rod beyond the face end), ``max_obstacle_deviation``, ``stale_time``."""
+
+    push_speed: float = 0.05  #: m/s, rod speed of the re-timed nominal
+    contact_speed_limit: float = 0.075  #: m/s, rod speed limit while pushing (1.5 x push speed)
+    free_speed: float = 0.1  #: m/s, free motion
+    approach_speed: float = 0.01  #: m/s, closing in on a face
+    control_period: float = 0.04  #: s (25 Hz)
+    standoff: float = 0.004  #: m short of the contact where free motion ends
+    direct_radius: float = 0.03  #: m; a low rod this close to the pre-contact point goes straight there
+    touch_gap: float = 0.001  #: m; estimated gap at or below which the rod touches
+    contact_travel: float = 0.012  #: m; slow approach longer than this without touching fails
+    push_height: float = 0.02  #: m, rod tip height while pushing
+    clearance: float = 0.03  #: m above the tallest body while moving over them
+    retreat_distance: float = 0.02  #: m along the face normal
+    press_speed: float = 0.001  #: m/s, least rod speed into the face while the nominal pushes
+    press_slope: float = 0.07  #: extra speed into the face per m/s along it (covers a 4 deg angle error)
+    waypoint_tol: float = 5e-4  #: m
+    max_position_error: float = 0.02  #: m
+    max_angle_error: float = 0.2  #: rad
+    tracking_grace: float = 2.0  #: s; a segment's start error (x 1.25) raises the thresholds this long
+    contact_loss_gap: float = 0.004  #: m
+    contact_loss_time: float = 0.3  #: s
+    max_obstacle_deviation: float = 0.03  #: m
+    stale_time: float = 0.5  #: s without a camera frame while pushing
+    settle_time: float = 0.5  #: s after a segment's nominal end before moving on anyway
+    end_tolerance: float = 0.002  #: m to the segment's end that ends a segment early (after its duration)
+    start_position_tolerance: float = 0.02  #: m, plan start vs current target pose
+    start_angle_tolerance: float = 0.3  #: rad
+    mpc: MPCConfig = field(default_factory=MPCConfig)
+
+
+@dataclass
+class Measurement:
+    """What the node hands over each tick: rod tip (x, y, z) m in world; new camera frames (each with
+    ``stamp`` s and target ``pose``); latest measured obstacle poses by name (optional)."""
+
+    rod: np.ndarray
+    frames: list = field(default_factory=list)
+    obstacles: dict = field(default_factory=dict)
+
+
+@dataclass
+class Command:
+    """Rod velocity to send (``velocity`` (3,) m/s, world) and the executor's report for this tick."""
+
+    t: float
+    velocity: np.ndarray
+    phase: Phase
+    segment: int
+    position_error: float = 0.0  #: m, to the nominal (push phase)
+    angle_error: float = 0.0  #: rad
+    contact_offset: float = 0.0
+    gap: float = float("inf")
+    mode: str = ""
+    fallback: bool = False
+    solve_time: float = 0.0  #: s, MPC tick (wall)
+    solve_cpu_time: float = 0.0  #: s, MPC tick (CPU time of the thread)
+    compute_time: float = 0.0  #: s, whole tick
+    missed_deadline: bool = False
+    replan_needed: bool = False
+    failure: Failure | None = None
+    message: str = ""
+
+    @property
+    def done(self) -> bool:
+        return self.phase is Phase.DONE
+
+
+def check_plan(plan: Plan, expected_plan_id: int | None, target_pose, cfg: ExecutorConfig) -> None:
+    """Raise :class:`PlanRejected` unless ``plan`` is the one asked for and starts near ``target_pose``."""
+    if expected_plan_id is not None and int(plan.plan_id) != int(expected_plan_id):
+        raise PlanRejected(f"plan_id {plan.plan_id} is not the requested plan {expected_plan_id}")
+    if len(plan.steps) < 2:
+        raise PlanRejected(f"plan has {len(plan.steps)} steps; nothing to execute")
+    p = np.asarray(target_pose, float)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise PlanRejected(f"current target pose must be 3 finite numbers, got {target_pose!r}")
+    s0 = np.asarray(plan.steps[0].pose, float)
+    dp, da = float(np.hypot(*(p[:2] - s0[:2]))), abs(float(wrap_angle(p[2] - s0[2])))
+    if dp > cfg.start_position_tolerance or da > cfg.start_angle_tolerance:
+        raise PlanRejected(f"plan starts at {s0.round(4).tolist()}, {dp:.3f} m / {da:.3f} rad from the current "
+                           f"target pose {p.round(4).tolist()} (tolerance {cfg.start_position_tolerance} m / "
+                           f"{cfg.start_angle_tolerance} rad)")
+
+
+class PlanExecutor:
+    """Executes one plan. ``start`` once, then ``tick`` at the control rate until done or failed."""
+
+    def __init__(self, body: PushedBody, plan: Plan, object_height: float, config: ExecutorConfig | None = None,
+                 expected_plan_id: int | None = None, mpc: FamilyMPC | None = None):
+        self.body, self.plan, self.cfg = body, plan, config or ExecutorConfig()
+        self.expected_plan_id = expected_plan_id
+        self.segments: list[Segment] = segments_from_plan(plan, body, self.cfg.push_speed)
+        self.mpc = mpc or FamilyMPC(body, self.cfg.mpc)
+        self.estimator = StateEstimator(body)
+        self.safe_height = float(object_height) + self.cfg.clearance
+        self.object_height = float(object_height)
+        self.phase = Phase.APPROACH
+        self.segment = 0
+        self.failure: Failure | None = None
+        self._wps: list[tuple[np.ndarray, float]] = []
+        self._t_seg = 0.0
+        self._lost_since: float | None = None
+        self._contact_start: np.ndarray | None = None
+        self._start_err = (0.0, 0.0)
+        self._started = False
+
+    # -- set-up ---------------------------------------------------------------------------------
+    def start(self, t: float, target_pose, rod) -> None:
+        """Check the plan against the current target pose (raises :class:`PlanRejected`) and begin."""
+        check_plan(self.plan, self.expected_plan_id, target_pose, self.cfg)
+        self.estimator.reset(t, target_pose, rod, self.object_height)
+        self._approach_waypoints(np.asarray(rod, float), np.asarray(target_pose, float), switch=False)
+        self.phase, self.segment, self._started = Phase.APPROACH, 0, True
+
+    def _face_geometry(self, pose, seg: Segment):
+        face = seg.face
+        lim = float(self.body.offset_limit(face))
+        s = float(np.clip(seg.x[0, 3], -lim, lim))
+        contact_rod = self.body.rod_position(pose, face, s)
+        n = self.body.faces[face].normal_in
+        c, sn = np.cos(pose[2]), np.sin(pose[2])
+        n_w = np.array([c * n[0] - sn * n[1], sn * n[0] + c * n[1]])
+        return contact_rod, n_w
+
+    def _approach_waypoints(self, rod, pose, switch: bool):
+        cfg = self.cfg
+        seg = self.segments[self.segment]
+        contact_rod, n_w = self._face_geometry(pose, seg)
+        pre = np.array([*(contact_rod - cfg.standoff * n_w), cfg.push_height])
+        wps = []
+        low = rod[2] < self.object_height
+        if switch or not (low and np.linalg.norm(rod[:2] - pre[:2]) <= cfg.direct_radius):
+            wps.append((np.array([rod[0], rod[1], self.safe_height]), cfg.free_speed))
+            wps.append((np.array([pre[0], pre[1], self.safe_height]), cfg.free_speed))
+        wps.append((pre, cfg.free_speed))
+        self._wps = wps
+        self.estimator.set_face(None)
+
+    def _retreat_waypoints(self, rod, pose, face: int):
+        cfg = self.cfg
+        n = self.body.faces[face].normal_in
+        c, sn = np.cos(pose[2]), np.sin(pose[2])
+        n_w = np.array([c * n[0] - sn * n[1], sn * n[0] + c * n[1]])
+        back = np.array([*(rod[:2] - cfg.retreat_distance * n_w), rod[2]])
+        self._wps = [(back, cfg.free_speed), (np.array([back[0], back[1], self.safe_height]), cfg.free_speed)]
+        self.estimator.set_face(None)
+
+    def _follow(self, rod) -> np.ndarray | None:
+        """Velocity towards the next waypoint (None once the list is done)."""
+        while self._wps:
+            target, speed = self._wps[0]
+            d = target - rod
+            dist = float(np.linalg.norm(d))
+            if dist <= self.cfg.waypoint_tol:
+                self._wps.pop(0)
+                continue
+            return d / dist * min(speed, dist / self.cfg.control_period)
+        return None
+
+    # -- tick -----------------------------------------------------------------------------------
+    def tick(self, t: float, measurement: Measurement) -> Command:
+        """One control tick at sim time ``t`` (s); returns the rod command and the report."""
+        if not self._started:
+            raise RuntimeError("PlanExecutor.tick before start")
+        t0 = time.perf_counter()
+        rod = np.asarray(measurement.rod, float).reshape(3)
+        est = self.estimator.update(t, rod, measurement.frames)
+        cmd = Command(t=float(t), velocity=np.zeros(3), phase=self.phase, segment=self.segment)
+        if self.phase in (Phase.DONE, Phase.FAILED):
+            cmd.failure, cmd.replan_needed = self.failure, self.phase is Phase.FAILED
+        elif self.phase in (Phase.APPROACH, Phase.SWITCH):
+            v = self._follow(rod)
+            if v is None:
+                self.phase = Phase.CONTACT
+                self.estimator.set_face(self.segments[self.segment].face)
+                self._contact_start = rod.copy()
+                v = np.zeros(3)
+            cmd.velocity = v
+        elif self.phase is Phase.CONTACT:
+            self._tick_contact(t, rod, est, cmd)
+        elif self.phase is Phase.PUSH:
+            self._tick_push(t, rod, est, measurement, cmd)
+        elif self.phase is Phase.RETREAT:
+            v = self._follow(rod)
+            if v is None:
+                self.phase, v = Phase.DONE, np.zeros(3)
+            cmd.velocity = v
+        cmd.phase, cmd.segment = self.phase, self.segment
+        cmd.compute_time = time.perf_counter() - t0
+        cmd.missed_deadline = cmd.compute_time > self.cfg.control_period
+        return cmd
+
+    def _fail(self, cmd: Command, failure: Failure, message: str):
+        self.phase, self.failure = Phase.FAILED, failure
+        cmd.velocity = np.zeros(3)
+        cmd.failure, cmd.replan_needed, cmd.message = failure, True, message
+
+    def _hold_height(self, rod) -> float:
+        """Vertical speed (m/s) that brings the rod tip back to the push height, within the free speed."""
+        vz = (self.cfg.push_height - rod[2]) / self.cfg.control_period
+        return float(np.clip(vz, -self.cfg.free_speed, self.cfg.free_speed))
+
+    def _tick_contact(self, t, rod, est, cmd):
+        cfg = self.cfg
+        seg = self.segments[self.segment]
+        cmd.gap, cmd.contact_offset = est.gap, est.s
+        if est.gap <= cfg.touch_gap:
+            self.phase, self._t_seg = Phase.PUSH, float(t)
+            self._lost_since = None
+            self.mpc.reset()
+            x = self.estimator.mpc_state(est)
+            nom = seg.state_at(0.0)
+            self._start_err = (float(np.hypot(*(x[:2] - nom[:2]))), abs(float(wrap_angle(x[2] - nom[2]))))
+            return
+        if np.linalg.norm(rod[:2] - self._contact_start[:2]) > cfg.contact_travel:
+            self._fail(cmd, Failure.NO_CONTACT, f"no contact with face {seg.face} after {cfg.contact_travel} m")
+            return
+        _, n_w = self._face_geometry(est.pose, seg)
+        cmd.velocity = np.array([*(cfg.approach_speed * n_w), self._hold_height(rod)])
+
+    def _tick_push(self, t, rod, est, measurement, cmd):
+        cfg, seg = self.cfg, self.segments[self.segment]
+        tau = float(t) - self._t_seg
+        x = self.estimator.mpc_state(est)
+        nom = seg.state_at(tau)
+        pe, ae = float(np.hypot(*(x[:2] - nom[:2]))), abs(float(wrap_angle(x[2] - nom[2])))
+        cmd.position_error, cmd.angle_error, cmd.gap, cmd.contact_offset = pe, ae, est.gap, est.s
+        if est.frame_age > cfg.stale_time:
+            return self._fail(cmd, Failure.STALE_PERCEPTION, f"no camera frame for {est.frame_age:.2f} s")
+        half = self.body.faces[seg.face].half_length
+        if abs(est.s) > half:
+            return self._fail(cmd, Failure.CONTACT_LOST, f"rod beyond the end of face {seg.face} (s = {est.s:.4f} m)")
+        if est.gap > cfg.contact_loss_gap:
+            self._lost_since = float(t) if self._lost_since is None else self._lost_since
+            if t - self._lost_since >= cfg.contact_loss_time:
+                return self._fail(cmd, Failure.CONTACT_LOST, f"rod {est.gap * 1e3:.1f} mm from face {seg.face}")
+        else:
+            self._lost_since = None
+        grace = tau < cfg.tracking_grace
+        pmax = max(cfg.max_position_error, 1.25 * self._start_err[0]) if grace else cfg.max_position_error
+        amax = max(cfg.max_angle_error, 1.25 * self._start_err[1]) if grace else cfg.max_angle_error
+        if pe > pmax or ae > amax:
+            return self._fail(cmd, Failure.TRACKING_ERROR, f"tracking error {pe * 1e3:.1f} mm / {ae:.3f} rad")
+        predicted = seg.obstacle_poses_at(tau)
+        for name, pose in measurement.obstacles.items():
+            if name in predicted:
+                dev = float(np.hypot(*(np.asarray(pose, float)[:2] - predicted[name][:2])))
+                if dev > cfg.max_obstacle_deviation:
+                    return self._fail(cmd, Failure.OBSTACLE_DEVIATION, f"obstacle {name!r} {dev:.3f} m from the plan")
+        if tau >= seg.duration and (float(np.hypot(*(x[:2] - seg.end[:2]))) <= cfg.end_tolerance
+                                    or tau >= seg.duration + cfg.settle_time):
+            return self._end_segment(rod, est, cmd)
+        mc = self.mpc.cfg
+        xs, us, modes = seg.sample(tau, mc.dt, mc.horizon)
+        res = self.mpc.solve(x, xs, us, seg.face, modes)
+        v = rod_velocity_world(self.body, seg.face, x, res.u)
+        speed = float(np.linalg.norm(v))
+        if speed > cfg.contact_speed_limit:
+            v = v * (cfg.contact_speed_limit / speed)
+        _, n_w = self._face_geometry(est.pose, seg)
+        vn = float(v @ n_w)
+        vn_min = cfg.press_speed + cfg.press_slope * float(np.linalg.norm(v - vn * n_w))
+        moving = tau < seg.duration or vn_min > cfg.press_speed + cfg.press_slope * 0.002
+        if moving and vn < vn_min:  # keep pressing: an angle error must not turn sliding into pulling
+            v = v + (vn_min - vn) * n_w
+        cmd.velocity = np.array([v[0], v[1], self._hold_height(rod)])
+        cmd.mode, cmd.fallback = res.mode, res.fallback
+        cmd.solve_time, cmd.solve_cpu_time = res.solve_time, res.cpu_time
+
+    def _end_segment(self, rod, est, cmd):
+        face = self.segments[self.segment].face
+        self._retreat_waypoints(rod, est.pose, face)
+        if self.segment + 1 < len(self.segments):
+            self.segment += 1
+            seg = self.segments[self.segment]
+            contact_rod, n_w = self._face_geometry(est.pose, seg)
+            pre = contact_rod - self.cfg.standoff * n_w
+            self._wps += [(np.array([pre[0], pre[1], self.safe_height]), self.cfg.free_speed),
+                          (np.array([pre[0], pre[1], self.cfg.push_height]), self.cfg.free_speed)]
+            self.phase = Phase.SWITCH
+        else:
+            self.phase = Phase.RETREAT
+        v = self._follow(rod)
+        cmd.velocity = v if v is not None else np.zeros(3)
+
+    def nominal_state(self, t: float) -> np.ndarray | None:
+        """Nominal MPC state (X, Y, theta, s) of the current segment at sim time ``t`` while pushing."""
+        if self.phase is not Phase.PUSH:
+            return None
+        return self.segments[self.segment].state_at(float(t) - self._t_seg)

@@ -1,0 +1,382 @@
+"""Linear time-varying MPC of the pusher-slider with a family of contact modes (Hogan & Rodriguez).
+
+State ``x = (X, Y, theta, s)``: the target's **centroid-frame** pose in ``world`` (m, m, rad; see
+:meth:`ca3p_planner.mechanics.PushedBody.centroid_pose`) and the contact offset ``s`` on the pushed face
+(m, from the face midpoint along its tangent). Input ``u = (f_n, f_t, slide_rate)`` (normalised forces in
+m/s, and ds/dt in m/s), as in docs/step_model.md. Dynamics (the suite's one model,
+:mod:`ca3p_planner.mechanics`): ``X' = R(theta) A J_c(s)^T f``, ``s' = slide_rate``; discretised with one
+explicit Euler step of ``dt`` and linearised about the nominal (:func:`linearise`; the one-step residual of
+the nominal enters the dynamics rows' bounds, so an inconsistent nominal is tracked as well as it can be).
+
+One QP per mode of the first step (``stick``, ``slide_up``, ``slide_down``; later steps follow the
+nominal's mode, i.e. sticking for a sticking nominal) is **set up once** with a fixed sparsity pattern. All
+three share the constraint matrix (the modes differ only in bounds), so each tick computes one ``Ax`` and
+per-mode ``l``/``u`` and calls ``update`` + ``solve`` (warm started by OSQP from its previous solution).
+Each QP has OSQP's ``time_limit``; the cheapest solved mode is applied (with a hysteresis in favour of the
+nominal's own mode); when none solves, the shifted previous solution is used (:attr:`MPCResult.fallback`).
+
+Defaults (:class:`MPCConfig`) and where they depart from REFERENCE.md section 5 (tuned on ``ca3p-mpc-bench``):
+horizon 25 x 0.04 s (the reference's 35 x 0.03 s spans the same ~1 s; one step per 25 Hz tick), stage
+weights 10 diag(3, 3, 1, 0) and terminal 2000 diag(3, 3, 1, 0) (theta weight 1 instead of 0.1: 15 deg
+offsets then settle within 1 deg in < 3 s), input weights 0.5 diag(1, 1, 0.1) (0.01 on the slide rate
+chattered between the sliding modes under camera noise), ``f_n >= 0.01`` wherever the nominal pushes and
+in the sliding modes (a rod at zero force grazes the face and loses it after small angle errors).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+from ca3p_msgs_py.geometry import wrap_angle
+from ca3p_planner.mechanics import F_MAX, SLIDE_RATE_MAX, PushedBody
+
+MODES = ("stick", "slide_up", "slide_down")
+NX, NU = 4, 3
+_OK = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+
+
+@dataclass
+class MPCConfig:
+    """MPC settings, state order (x, y, theta, s); where the defaults depart from REFERENCE.md section 5 and why:
+    see the module docstring."""
+
+    horizon: int = 25  #: steps (REFERENCE: 35 x 0.03 s; 25 x 0.04 s spans the same ~1 s, one step per 25 Hz tick)
+    dt: float = 0.04  #: s per MPC step
+    #: stage weights 10 * diag(3, 3, 1, 0): the reference's theta weight 0.1 raised to 1 (bench: offsets of
+    #: 1 cm / 15 deg then settle within 1 deg in < 3 s on both mismatched plants; with 0.1 they took ~3.9 s)
+    q: tuple = (30.0, 30.0, 10.0, 0.0)
+    q_final: tuple = (6000.0, 6000.0, 2000.0, 0.0)  #: terminal weights, 2000 * diag(3, 3, 1, 0)
+    r: tuple = (0.5, 0.5, 0.05)  #: input weights, 0.5 * diag(1, 1, 0.1) (0.01 in the reference chattered under noise)
+    time_limit: float = 0.006  #: s, OSQP time limit per QP (wall clock)
+    tick_budget: float = 0.02  #: s; modes not yet solved when this has passed are skipped (deadline 0.04 s)
+    eps_abs: float = 1e-5
+    eps_rel: float = 1e-3
+    max_iter: int = 2000
+    f_max: float = F_MAX  #: largest normal force (m/s, normalised)
+    #: smallest normal force (m/s) on steps where the nominal pushes: the rod keeps pressing (with 0 it may
+    #: graze the face and separate after a kick)
+    f_min: float = 0.01
+    slide_rate_max: float = SLIDE_RATE_MAX  #: m/s
+    shift_warm_start: bool = False  #: warm start from the shifted previous solution (else OSQP's own)
+    #: another mode must be this fraction cheaper than the nominal's own first-step mode (usually sticking) to be
+    #: chosen: hysteresis against mode chatter under measurement noise (0 = the reference's plain cheapest)
+    stick_preference: float = 0.3
+    cost_scale: float = 1.0  #: the QP's P is multiplied by this (conditioning only; the minimiser is the same)
+    osqp_settings: dict = field(default_factory=dict)  #: further OSQP settings (rho, sigma, scaling, ...)
+
+
+@dataclass
+class MPCResult:
+    """One tick's outcome. ``u`` absolute first input ``(f_n, f_t, slide_rate)``; ``u_seq`` (N, 3) absolute."""
+
+    u: np.ndarray
+    mode: str
+    fallback: bool
+    solve_time: float  #: s, wall time of the whole tick (matrix updates + all QPs)
+    cpu_time: float = 0.0  #: s, CPU time of this thread over the same span (immune to preemption)
+    statuses: dict = field(default_factory=dict)  #: mode -> OSQP status string (or 'skipped')
+    objectives: dict = field(default_factory=dict)  #: mode -> objective of a solved mode
+    u_seq: np.ndarray | None = None
+    x_pred: np.ndarray | None = None  #: (N+1, 4) predicted absolute states (None on fallback)
+
+
+def dynamics(body: PushedBody, face: int, x, u) -> np.ndarray:
+    """Continuous dynamics ``x' = f(x, u)`` (..., 4) for states (..., 4) and inputs (..., 3)."""
+    x, u = np.asarray(x, float), np.asarray(u, float)
+    xi = body.twist(face, x[..., 3], u[..., 0], u[..., 1])
+    c, s = np.cos(x[..., 2]), np.sin(x[..., 2])
+    return np.stack([c * xi[..., 0] - s * xi[..., 1], s * xi[..., 0] + c * xi[..., 1], xi[..., 2], u[..., 2]], -1)
+
+
+def linearise(body: PushedBody, face: int, xs, us, dt: float, h: float = 1e-6):
+    """Discrete Jacobians of ``x+ = x + dt f(x, u)`` about ``(xs, us)`` (N, 4), (N, 3).
+
+    Returns ``A`` (N, 4, 4), ``B`` (N, 4, 3) and ``d`` (N, 4) = ``x_k + dt f(x_k, u_k)`` (the one-step
+    prediction). Derivatives in ``theta`` and the inputs are exact (the twist is linear in the forces);
+    the derivative in ``s`` is a central difference of the model's twist.
+    """
+    xs, us = np.atleast_2d(np.asarray(xs, float)), np.atleast_2d(np.asarray(us, float))
+    n = len(xs)
+    s, th = xs[:, 3], xs[:, 2]
+    c, sn = np.cos(th), np.sin(th)
+    rot = np.stack([np.stack([c, -sn], -1), np.stack([sn, c], -1)], -2)  # (N, 2, 2)
+    drot = np.stack([np.stack([-sn, -c], -1), np.stack([c, -sn], -1)], -2)
+    xi = body.twist(face, s, us[:, 0], us[:, 1])
+    dxi_ds = (body.twist(face, s + h, us[:, 0], us[:, 1]) - body.twist(face, s - h, us[:, 0], us[:, 1])) / (2 * h)
+    xi_n = body.twist(face, s, 1.0, 0.0)  # d xi / d f_n
+    xi_t = body.twist(face, s, 0.0, 1.0)
+    jx = np.zeros((n, NX, NX))
+    jx[:, 0:2, 2] = np.einsum("nij,nj->ni", drot, xi[:, :2])
+    jx[:, 0:2, 3] = np.einsum("nij,nj->ni", rot, dxi_ds[:, :2])
+    jx[:, 2, 3] = dxi_ds[:, 2]
+    ju = np.zeros((n, NX, NU))
+    ju[:, 0:2, 0] = np.einsum("nij,nj->ni", rot, xi_n[:, :2])
+    ju[:, 0:2, 1] = np.einsum("nij,nj->ni", rot, xi_t[:, :2])
+    ju[:, 2, 0] = xi_n[:, 2]
+    ju[:, 2, 1] = xi_t[:, 2]
+    ju[:, 3, 2] = 1.0
+    A = np.eye(NX)[None] + dt * jx
+    B = dt * ju
+    d = xs + dt * dynamics(body, face, xs, us)
+    return A, B, d
+
+
+def rod_velocity_world(body: PushedBody, face: int, x, u) -> np.ndarray:
+    """Rod velocity in ``world`` (m/s, (..., 2)) that realises input ``u`` at state ``x``.
+
+    ``R(theta) (J_c A J_c^T f + slide_rate t)`` (REFERENCE.md section 4, "forces to pusher speed"); the
+    rod axis is rigidly offset from the contact point along the normal, so it moves with it.
+    """
+    x, u = np.asarray(x, float), np.asarray(u, float)
+    v = body.pusher_velocity(face, x[..., 3], u[..., 0], u[..., 1], u[..., 2])
+    c, s = np.cos(x[..., 2]), np.sin(x[..., 2])
+    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], -1)
+
+
+class FamilyMPC:
+    """The family-of-modes LTV MPC; build once per target body, call :meth:`solve` every tick.
+
+    Decision variables ``z = (dx_0..dx_N, du_0..du_{N-1})``: deviations from the nominal. Rows: initial
+    state (4), dynamics (4N), per step ``f_n`` bounds, the two friction-cone faces ``f_t -/+ mu f_n``,
+    ``slide_rate`` bounds (4N), contact-offset bounds for steps 1..N (N).
+    """
+
+    def __init__(self, body: PushedBody, config: MPCConfig | None = None):
+        self.body = body
+        self.cfg = cfg = config or MPCConfig()
+        n = self.N = int(cfg.horizon)
+        if n < 2 or cfg.dt <= 0:
+            raise ValueError(f"MPCConfig: horizon must be >= 2 and dt > 0, got {cfg.horizon}, {cfg.dt}")
+        self.nz = NX * (n + 1) + NU * n
+        self._iu0 = NX * (n + 1)
+        self._r_in = NX * (n + 1)
+        self._r_s = self._r_in + 4 * n
+        self.m = self._r_s + n
+        self._build_pattern()
+        p = sp.diags(cfg.cost_scale * np.concatenate([np.tile(cfg.q, n), cfg.q_final, np.tile(cfg.r, n)])).tocsc()
+        p.data = np.maximum(p.data, 0.0)
+        self._P = sp.triu(p, format="csc")
+        self._q = np.zeros(self.nz)
+        A0, B0, _ = linearise(body, 0, np.zeros((n, NX)), np.zeros((n, NU)), cfg.dt)
+        self._Ax0 = self._ax_values(A0, B0)
+        l0, u0 = self._bounds_template()
+        self.problems = {}
+        for mode in MODES:
+            prob = osqp.OSQP()
+            prob.setup(self._P, self._q, self._csc(self._Ax0), l0, u0, verbose=False, warm_starting=True,
+                       polishing=False, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=cfg.max_iter,
+                       time_limit=cfg.time_limit, **({"check_termination": 10} | cfg.osqp_settings))
+            self.problems[mode] = prob
+        self._prev_u: np.ndarray | None = None
+        self._last: dict = {}  # mode -> (primal, dual) of its last solved QP
+        self.iterations: dict = {}  # mode -> OSQP iterations of the last tick
+
+    # -- structure --------------------------------------------------------------------------------
+    def ix(self, k: int) -> int:
+        return NX * k
+
+    def iu(self, k: int) -> int:
+        return self._iu0 + NU * k
+
+    def _build_pattern(self):
+        n, mu = self.N, self.body.mu
+        rows, cols = [], []
+        rows += list(range(NX))
+        cols += list(range(NX))  # initial state: dx_0 (value 1)
+        # dynamics rows 4 + 4k + i: A_k (dense 4x4) dx_k + B_k (dense 4x3) du_k - dx_{k+1}
+        k = np.arange(n)
+        ri = NX + NX * k[:, None, None] + np.arange(NX)[None, :, None]
+        ca = NX * k[:, None, None] + np.arange(NX)[None, None, :]
+        cb = self._iu0 + NU * k[:, None, None] + np.arange(NU)[None, None, :]
+        ra = np.broadcast_to(ri, (n, NX, NX))
+        rb = np.broadcast_to(ri, (n, NX, NU))
+        self._nA = ra.size
+        self._nB = rb.size
+        rows += list(ra.ravel()) + list(rb.ravel())
+        cols += list(np.broadcast_to(ca, (n, NX, NX)).ravel()) + list(np.broadcast_to(cb, (n, NX, NU)).ravel())
+        rm = NX + NX * k[:, None] + np.arange(NX)[None, :]
+        rows += list(rm.ravel())
+        cols += list((NX * (k[:, None] + 1) + np.arange(NX)[None, :]).ravel())  # -dx_{k+1}
+        fixed_vals = []  # (value) for the rows after the dynamics, in order
+        for kk in range(n):
+            r0, c0 = self._r_in + 4 * kk, self._iu0 + NU * kk
+            entries = [(r0, c0, 1.0), (r0 + 1, c0 + 1, 1.0), (r0 + 1, c0, -mu), (r0 + 2, c0 + 1, -1.0),
+                       (r0 + 2, c0, -mu), (r0 + 3, c0 + 2, 1.0)]
+            for r, c, v in entries:
+                rows.append(r)
+                cols.append(c)
+                fixed_vals.append(v)
+        for kk in range(1, n + 1):
+            rows.append(self._r_s + kk - 1)
+            cols.append(NX * kk + 3)
+            fixed_vals.append(1.0)
+        rows, cols = np.asarray(rows), np.asarray(cols)
+        order = np.lexsort((rows, cols))  # CSC order: by column, then row
+        if len(np.unique(cols * self.m + rows)) != len(rows):
+            raise RuntimeError("MPC pattern has duplicate entries")
+        self._pattern_rows, self._pattern_cols = rows[order], cols[order]
+        self._perm = np.empty_like(order)
+        self._perm[order] = np.arange(len(order))  # entry (in build order) -> position in CSC data
+        self._fixed = np.concatenate([np.ones(NX), np.full(NX * n, -1.0), np.asarray(fixed_vals)])
+        indptr = np.searchsorted(self._pattern_cols, np.arange(self.nz + 1))
+        self._indptr, self._indices = indptr, self._pattern_rows
+
+    def _ax_values(self, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """CSC data vector for the linearisation ``A`` (N, 4, 4), ``B`` (N, 4, 3)."""
+        build = np.concatenate([self._fixed[:NX], A.ravel(), B.ravel(), self._fixed[NX:]])
+        out = np.empty_like(build)
+        out[self._perm] = build
+        return out
+
+    def _csc(self, data: np.ndarray) -> sp.csc_matrix:
+        return sp.csc_matrix((data, self._indices, self._indptr), shape=(self.m, self.nz))
+
+    def _bounds_template(self):
+        l, u = np.full(self.m, -np.inf), np.full(self.m, np.inf)
+        l[: self._r_in] = u[: self._r_in] = 0.0
+        return l, u
+
+    # -- per tick ---------------------------------------------------------------------------------
+    def _bounds(self, x0, xs, us, d, face: int, nominal_modes):
+        """Common bounds and the per-mode overrides, for deviations from the nominal."""
+        cfg, mu, n = self.cfg, self.body.mu, self.N
+        l, u = self._bounds_template()
+        e0 = np.asarray(x0, float) - xs[0]
+        e0[2] = wrap_angle(e0[2])
+        l[:NX] = u[:NX] = e0
+        res = -(d - xs[1:])  # A dx + B du - dx+ = -(x_k + dt f - x_{k+1})
+        l[NX: self._r_in] = u[NX: self._r_in] = res.ravel()
+        fn, ft, sr = us[:, 0], us[:, 1], us[:, 2]
+        r = self._r_in + 4 * np.arange(n)
+        l[r], u[r] = np.minimum(cfg.f_min, fn) - fn, cfg.f_max - fn  # f_min only where the nominal pushes
+        u[r + 1] = -(ft - mu * fn)
+        u[r + 2] = -(-ft - mu * fn)
+        l[r + 3], u[r + 3] = -cfg.slide_rate_max - sr, cfg.slide_rate_max - sr
+        for k in range(1, n):  # later steps: the nominal's mode
+            self._mode_rows(l, u, k, nominal_modes[k], us[k])
+        lim = float(self.body.offset_limit(face))
+        rs = self._r_s + np.arange(n)
+        l[rs], u[rs] = -lim - xs[1:, 3], lim - xs[1:, 3]
+        return l, u
+
+    def _mode_rows(self, l, u, k, mode, uk):
+        """Bounds of step ``k`` for a contact ``mode`` (deviations from the nominal input ``uk``)."""
+        cfg, mu = self.cfg, self.body.mu
+        fn, ft, sr = uk
+        r = self._r_in + 4 * k
+        if mode == "stick":
+            l[r + 3] = u[r + 3] = -sr
+            return
+        l[r] = max(l[r], cfg.f_min - fn)  # sliding needs a force on the cone edge, not a force-free glide
+        if mode == "slide_down":  # slide_rate >= 0 with f_t = +mu f_n
+            l[r + 1] = u[r + 1] = -(ft - mu * fn)
+            l[r + 3], u[r + 3] = -sr, cfg.slide_rate_max - sr
+        elif mode == "slide_up":  # slide_rate <= 0 with f_t = -mu f_n
+            l[r + 2] = u[r + 2] = -(-ft - mu * fn)
+            l[r + 3], u[r + 3] = -cfg.slide_rate_max - sr, -sr
+        else:
+            raise ValueError(f"unknown contact mode {mode!r}")
+
+    def solve(self, x0, xs, us, face: int, nominal_modes=None) -> MPCResult:
+        """One tick: state ``x0`` (4,), nominal states ``xs`` (N+1, 4) and inputs ``us`` (N, 3) on ``face``.
+
+        ``nominal_modes`` (N strings, default all ``'stick'``) fixes the mode of steps 1..N-1.
+        """
+        t0, c0 = time.perf_counter(), time.thread_time()
+        cfg, n = self.cfg, self.N
+        xs, us = np.asarray(xs, float), np.asarray(us, float)
+        x0 = np.asarray(x0, float)
+        if xs.shape != (n + 1, NX) or us.shape != (n, NU) or x0.shape != (NX,):
+            raise ValueError(f"MPC.solve: expected x0 (4,), xs ({n + 1}, 4), us ({n}, 3); got "
+                             f"{x0.shape}, {xs.shape}, {us.shape}")
+        if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(xs)) and np.all(np.isfinite(us))):
+            raise ValueError("MPC.solve: state or nominal holds NaN/inf")
+        modes_nom = list(nominal_modes) if nominal_modes is not None else ["stick"] * n
+        A, B, d = linearise(self.body, face, xs[:-1], us, cfg.dt)
+        ax = self._ax_values(A, B)
+        l, u = self._bounds(x0, xs, us, d, face, modes_nom)
+        best, statuses, objectives = None, {}, {}
+        for mode in MODES:
+            if time.perf_counter() - t0 > cfg.tick_budget:
+                statuses[mode] = "skipped"
+                continue
+            lm, um = l.copy(), u.copy()
+            self._mode_rows(lm, um, 0, mode, us[0])
+            prob = self.problems[mode]
+            prob.update(l=lm, u=um, Ax=ax)
+            if cfg.shift_warm_start and mode in self._last:
+                prob.warm_start(x=self._shift_primal(self._last[mode][0]), y=self._shift_dual(self._last[mode][1]))
+            res = prob.solve(raise_error=False)
+            self.iterations[mode] = int(res.info.iter)
+            status = osqp.SolverStatus(res.info.status_val)
+            statuses[mode] = status.name
+            if status in _OK and np.all(np.isfinite(res.x)):
+                self._last[mode] = (np.array(res.x), np.array(res.y))
+                objectives[mode] = float(res.info.obj_val)
+                ranked = objectives[mode] * (1.0 - cfg.stick_preference if mode == modes_nom[0] else 1.0)
+                if best is None or ranked < best[2]:
+                    best = (mode, np.array(res.x), ranked)
+        if best is None:
+            return self._fallback(t0, c0, us, statuses)
+        mode, z, _ = best
+        du = z[self._iu0:].reshape(n, NU)
+        dx = z[: self._iu0].reshape(n + 1, NX)
+        u_seq = us + du
+        u_seq[:, 0] = np.clip(u_seq[:, 0], 0.0, cfg.f_max)  # solver tolerance only
+        self._prev_u = u_seq
+        return MPCResult(u=u_seq[0].copy(), mode=mode, fallback=False, solve_time=time.perf_counter() - t0,
+                         cpu_time=time.thread_time() - c0, statuses=statuses, objectives=objectives, u_seq=u_seq,
+                         x_pred=xs + dx)
+
+    def _fallback(self, t0, c0, us, statuses) -> MPCResult:
+        """Shifted previous solution (or the nominal's first input when there is none)."""
+        if self._prev_u is None:
+            u_seq = np.array(us, float)
+        else:
+            u_seq = np.vstack([self._prev_u[1:], self._prev_u[-1:]])
+        self._prev_u = u_seq
+        return MPCResult(u=u_seq[0].copy(), mode="fallback", fallback=True, solve_time=time.perf_counter() - t0,
+                         cpu_time=time.thread_time() - c0, statuses=statuses, u_seq=u_seq)
+
+    def reset(self):
+        """Forget the previous solution (call at a new contact segment)."""
+        self._prev_u = None
+        self._last = {}
+
+    @staticmethod
+    def _shift_blocks(v: np.ndarray, width: int) -> np.ndarray:
+        """Shift a stack of per-step blocks of ``width`` by one step (the last block repeated)."""
+        b = v.reshape(-1, width)
+        return np.vstack([b[1:], b[-1:]]).ravel()
+
+    def _shift_primal(self, z: np.ndarray) -> np.ndarray:
+        """The previous solution one step later: valid when the nominal advanced by ``dt`` since."""
+        return np.concatenate([self._shift_blocks(z[: self._iu0], NX), self._shift_blocks(z[self._iu0:], NU)])
+
+    def _shift_dual(self, y: np.ndarray) -> np.ndarray:
+        r0, r1, r2 = NX, self._r_in, self._r_s
+        return np.concatenate([y[:r0], self._shift_blocks(y[r0:r1], NX), self._shift_blocks(y[r1:r2], 4),
+                               self._shift_blocks(y[r2:], 1)])
+
+    def set_time_limit(self, seconds: float):
+        """Change OSQP's time limit of every mode's QP (s)."""
+        self.cfg.time_limit = float(seconds)
+        for prob in self.problems.values():
+            prob.update_settings(time_limit=float(seconds))
+
+    def cold_solve(self, x0, xs, us, face: int, mode: str = "stick") -> tuple[float, str]:
+        """Reference timing: set up a fresh OSQP problem of one mode and solve it cold; returns (s, status)."""
+        t0 = time.perf_counter()
+        n = self.N
+        A, B, d = linearise(self.body, face, xs[:-1], us, self.cfg.dt)
+        l, u = self._bounds(x0, xs, us, d, face, ["stick"] * n)
+        self._mode_rows(l, u, 0, mode, us[0])
+        prob = osqp.OSQP()
+        prob.setup(self._P, self._q, self._csc(self._ax_values(A, B)), l, u, verbose=False, polishing=False,
+                   eps_abs=self.cfg.eps_abs, eps_rel=self.cfg.eps_rel, max_iter=self.cfg.max_iter)
+        res = prob.solve(raise_error=False)
+        return time.perf_counter() - t0, osqp.SolverStatus(res.info.status_val).name

@@ -1,0 +1,186 @@
+"""Re-timing, estimation and whole-plan execution against the bench plant (not the MPC's own model)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from ca3p_controller.bench import Case, box_body, run_case, straight_plan, two_face_plan
+from ca3p_controller.estimator import StateEstimator
+from ca3p_controller.executor import ExecutorConfig, Failure, Measurement, Phase, PlanExecutor, PlanRejected
+from ca3p_controller.mpc import MPCConfig
+from ca3p_controller.plant import BenchPlant, PlantConfig
+from ca3p_controller.retime import segments_from_plan
+
+BODY, HEIGHT = box_body("paper_scene4")
+
+
+def _cfg(**kw) -> ExecutorConfig:
+    """Executor settings whose MPC never hits a wall-clock limit: results do not depend on the machine's load."""
+    return ExecutorConfig(mpc=MPCConfig(time_limit=1.0, tick_budget=10.0), **kw)
+
+
+def test_retime_scales_inputs_and_time_to_the_push_speed():
+    plan = straight_plan(BODY, 0.1)  # f_n = 0.05 m/s per 0.05 s step: rod speed 0.05 m/s
+    (seg,) = segments_from_plan(plan, BODY, push_speed=0.025)
+    assert seg.duration == pytest.approx(2 * 0.1 / 0.05, rel=1e-9)
+    np.testing.assert_allclose(seg.u[:, 0], 0.025)
+    v = BODY.pusher_velocity(seg.face, seg.x[:-1, 3], seg.u[:, 0], seg.u[:, 1], seg.u[:, 2])
+    np.testing.assert_allclose(np.linalg.norm(v, axis=1), 0.025)
+    # the path is unchanged: the end is the plan's end, half-way in time is half-way in space
+    np.testing.assert_allclose(seg.end[:3], BODY.centroid_pose(plan.steps[-1].pose), atol=1e-12)
+    np.testing.assert_allclose(seg.state_at(seg.duration / 2)[0], (seg.start[0] + seg.end[0]) / 2, atol=1e-9)
+    two = segments_from_plan(two_face_plan(BODY), BODY)
+    assert [s.face for s in two] == [2, 3] and two[1].steps == (40, 80)
+
+
+def _executor(plan, cfg=None, expected=None):
+    return PlanExecutor(BODY, plan, HEIGHT, cfg or _cfg(),
+                        expected_plan_id=plan.plan_id if expected is None else expected)
+
+
+def test_executor_refuses_a_plan_that_is_not_its_own():
+    plan = straight_plan(BODY, 0.05)
+    p0 = np.array(plan.steps[0].pose)
+    rod = np.array([0.0, 0.25, 0.02])
+    with pytest.raises(PlanRejected, match="plan_id"):
+        _executor(plan, expected=plan.plan_id + 1).start(0.0, p0, rod)
+    with pytest.raises(PlanRejected, match="from the current target pose"):
+        _executor(plan).start(0.0, p0 + [0.05, 0, 0], rod)
+    with pytest.raises(PlanRejected, match="from the current target pose"):
+        _executor(plan).start(0.0, p0 + [0, 0, 0.5], rod)
+    with pytest.raises(PlanRejected, match="finite"):
+        _executor(plan).start(0.0, [np.nan, 0, 0], rod)
+    ex = _executor(plan)
+    ex.start(0.0, p0 + [0.005, 0, 0.05], rod)  # near enough
+    assert ex.tick(0.0, Measurement(rod=rod)).phase is Phase.APPROACH
+
+
+def test_straight_push_from_a_1cm_offset_converges_in_the_bench_plant():
+    case = Case("offset 1cm", straight_plan(BODY, 0.2), (0.0, 0.01, 0.0))
+    r = run_case(BODY, HEIGHT, case, PlantConfig(mu_scale=0.8, c_scale=1.2, seed=1), _cfg())
+    assert r["outcome"] == "done", r
+    assert r["converged_s"] is not None and r["converged_s"] < 3.5, r
+    assert r["final_position_mm"] < 2.0 and r["final_angle_deg"] < 1.0, r
+    assert r["contact_losses"] == 0 and r["fallbacks"] == 0
+
+
+def test_face_switch_plan_reaches_its_goal_with_lift_and_approach():
+    plan = two_face_plan(BODY)
+    r = run_case(BODY, HEIGHT, Case("switch", plan), PlantConfig(mu_scale=1.2, c_scale=0.8, seed=2), _cfg())
+    assert r["outcome"] == "done" and r["segments"] == 2, r
+    assert r["final_position_mm"] < 2.0 and r["final_angle_deg"] < 1.0, r
+    assert r["contact_losses"] == 0
+
+
+def _drive(ex, plant, t_end, on_tick=None):
+    t, cmd, heights = 0.0, None, []
+    while t < t_end:
+        cmd = ex.tick(t, Measurement(rod=plant.rod_position(), frames=plant.frames(),
+                                     obstacles=on_tick(t, ex) if on_tick else {}))
+        heights.append(plant.rod[2])
+        if cmd.phase in (Phase.DONE, Phase.FAILED):
+            break
+        plant.step(cmd.velocity, ex.cfg.control_period)
+        t += ex.cfg.control_period
+    return cmd, heights
+
+
+def _setup(plan, cfg=None):
+    p0 = np.array(plan.steps[0].pose)
+    rod0 = np.array([*(BODY.rod_position(p0, 2, 0.0) - [0.02, 0.0]), 0.02])
+    plant = BenchPlant(BODY, p0, rod0, PlantConfig(seed=3))
+    ex = _executor(plan, cfg)
+    ex.start(0.0, p0, rod0)
+    return ex, plant
+
+
+def test_contact_loss_is_detected_and_asks_for_a_replan():
+    ex, plant = _setup(straight_plan(BODY, 0.2))
+    moved = []
+
+    def shove(t, ex):
+        if ex.phase is Phase.PUSH and t > 1.0 and not moved:
+            plant.x[0] += 0.02  # the target jumps 2 cm ahead: the rod is no longer at the face
+            plant.face = None
+            moved.append(t)
+        return {}
+    cmd, _ = _drive(ex, plant, 6.0, shove)
+    assert moved
+    assert cmd.phase is Phase.FAILED and cmd.failure is Failure.CONTACT_LOST and cmd.replan_needed
+    assert np.all(cmd.velocity == 0.0)
+    assert cmd.t - moved[0] >= ex.cfg.contact_loss_time - 1e-9
+
+
+def test_obstacle_far_from_its_prediction_asks_for_a_replan():
+    plan = straight_plan(BODY, 0.2)
+    for st in plan.steps:
+        st.obstacles = {"can": (0.3, 0.1 + 0.1 * st.t, 0.0)}  # predicted to move along +y
+    ex, plant = _setup(plan)
+
+    def measured(t, ex):  # the can stays where it started: far off the prediction after ~0.3 s of push
+        return {"can": (0.3, 0.1, 0.0)}
+    cmd, _ = _drive(ex, plant, 6.0, measured)
+    assert cmd.phase is Phase.FAILED and cmd.failure is Failure.OBSTACLE_DEVIATION and cmd.replan_needed
+    assert "can" in cmd.message
+
+
+def test_tracking_error_threshold_fails_explicitly():
+    cfg = _cfg(max_position_error=0.002, tracking_grace=0.0)
+    ex, plant = _setup(straight_plan(BODY, 0.2), cfg)
+    plant_kick = []
+
+    def kick(t, ex):
+        if ex.phase is Phase.PUSH and t > 1.0 and not plant_kick:
+            plant.x[1] += 0.004  # 4 mm sideways
+            plant_kick.append(t)
+        return {}
+    cmd, _ = _drive(ex, plant, 6.0, kick)
+    assert cmd.failure is Failure.TRACKING_ERROR and cmd.replan_needed
+
+
+def test_estimator_compensates_the_camera_latency():
+    """At 0.05 m/s one frame of latency is 1.7 mm; the fused estimate must be well inside that."""
+    ex, plant = _setup(straight_plan(BODY, 0.2))
+    est_err, raw_err, t = [], [], 0.0
+    last_frame = None
+    while t < 4.0:
+        frames = plant.frames()
+        if frames:
+            last_frame = frames[-1]
+        cmd = ex.tick(t, Measurement(rod=plant.rod_position(), frames=frames))
+        if cmd.phase is Phase.PUSH and t > 1.0 and last_frame is not None:
+            est = ex.estimator._x_hist[-1][1]
+            est_err.append(np.hypot(*(est[:2] - plant.x[:2])))
+            raw_err.append(np.hypot(*(last_frame.pose[:2] - plant.pose[:2])))
+        plant.step(cmd.velocity, 0.04)
+        t += 0.04
+    assert len(est_err) > 40
+    assert np.mean(raw_err) > 1.2e-3  # the latency is real
+    assert np.mean(est_err) < 0.6e-3, (np.mean(est_err), np.mean(raw_err))
+
+
+def test_estimator_rejects_bad_input():
+    est = StateEstimator(BODY)
+    with pytest.raises(RuntimeError):
+        est.update(0.0, [0, 0, 0])
+    with pytest.raises(ValueError, match="pose"):
+        est.reset(0.0, [0.0, np.inf, 0.0], [0, 0, 0], HEIGHT)
+    with pytest.raises(ValueError, match="gain"):
+        StateEstimator(BODY, gain=0.0)
+
+
+def test_plant_separates_when_the_rod_pulls_away_and_loses_contact_past_a_corner():
+    p0 = np.array([0.1, 0.25, 0.0])
+    rod = np.array([*BODY.rod_position(p0, 2, 0.0), 0.02])
+    plant = BenchPlant(BODY, p0, rod, dataclasses.replace(PlantConfig(), mu_scale=1.0, c_scale=1.0))
+    assert plant.face == 2
+    plant.step([0.05, 0.0, 0.0], 0.2)  # straight push: the body moves 1 cm with the rod
+    assert plant.face == 2 and plant.pose[0] == pytest.approx(0.11, abs=1e-6)
+    plant.step([-0.05, 0.0, 0.0], 0.04)  # pull: separation, the body stays
+    assert plant.face is None and plant.contact_losses == 1 and plant.pose[0] == pytest.approx(0.11, abs=1e-6)
+    plant.step([0.05, 0.0, 0.0], 0.08)  # back into contact
+    assert plant.face == 2
+    plant.step([0.01, 0.3, 0.0], 0.5)  # mostly along the face: slides off its corner
+    assert plant.face is None and plant.corner_losses == 1
