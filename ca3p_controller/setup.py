@@ -24,7 +24,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            
+            "ca3p-mpc-bench = ca3p_controller.bench:main",
+
         ],
     },
 )

@@ -20,11 +20,12 @@ setup(
     zip_safe=False,
     maintainer="CA3P suite developers",
     maintainer_email="ca3p@example.com",
-    description="CA3P contact-aware planar push planner (and CA3P-s, RRTc), plan validator, benchmark and the /plan service node.",
+    description="CA3P contact-aware planar push planner (CA3P-s, RRTc), plan validator, benchmark, /plan node.",
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            
+            "ca3p-validate = ca3p_planner.validator:main",
+
         ],
     },
 )
