@@ -69,7 +69,9 @@ def test_perceived_scene_matches_sim_ground_truth(tmp_path):
             return f"no perception status; {len(got['image'])} images, {len(got['state'])} states"
 
         assert _wait(ex, complete, 60.0), (last_status(), per.log_text()[-2000:], sim.log_text()[-1000:])
-        assert _wait(ex, lambda: len(got["state"]) >= 5 and got["debug"], 30.0), per.log_text()[-2000:]
+        assert _wait(ex, lambda: len(got["state"]) >= 5 and got["debug"] and got["image"], 60.0), (
+            f"{len(got['state'])} states, {len(got['debug'])} debug and {len(got['image'])} camera images received",
+            per.log_text()[-2000:])
         assert sim.poll() is None and per.poll() is None
 
         state = got["state"][-1]
