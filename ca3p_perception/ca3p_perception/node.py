@@ -20,11 +20,11 @@ import sys
 import time
 
 import cv2
-import rclpy
 from ca3p_msgs_py.codecs.diagnostics import ERROR, OK, WARN, diagnostic_array, make_status
 from ca3p_msgs_py.codecs.scene_markers import scene_to_markers
 from ca3p_msgs_py.codecs.time import time_to_ns
 from ca3p_msgs_py.ros.qos import RELIABLE_QOS
+from ca3p_msgs_py.ros.spin import run_node
 from ca3p_msgs_py.scene_io import load_scene
 from ca3p_msgs_py.tabletop import load_tabletop
 from diagnostic_msgs.msg import DiagnosticArray
@@ -169,19 +169,8 @@ class PerceptionNode(Node):
 
 
 def main(argv=None) -> int:
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
-    try:
-        node = PerceptionNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return 0
+    """Entry point of ``perception_node``."""
+    return run_node(PerceptionNode, argv, doc=__doc__, usage="perception_node [--ros-args -p scene:=NAME ...]")
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ scene's initial state.
 from __future__ import annotations
 
 import array
+import sys
 import threading
 import time
 
@@ -23,11 +24,11 @@ from ca3p_msgs_py.codecs.plan_request import velocity_from_twist
 from ca3p_msgs_py.codecs.scene_markers import scene_to_markers
 from ca3p_msgs_py.codecs.time import ns_to_time
 from ca3p_msgs_py.ros.qos import qos_for
+from ca3p_msgs_py.ros.spin import run_node
 from ca3p_msgs_py.scene_io import DEFAULT_SCENE, load_scene
 from ca3p_msgs_py.tabletop import load_tabletop
 from geometry_msgs.msg import Point, PoseStamped, TwistStamped
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
@@ -267,26 +268,11 @@ class SimNode(Node):
         self._thread.join(timeout=10.0)
 
 
-def main(args=None) -> None:
-    """Entry point of ``sim_node`` / ``ca3p-sim-node``."""
-    from ca3p_msgs_py.environment import apply_to_current_process
-
-    apply_to_current_process()
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = SimNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
+def main(argv=None) -> int:
+    """Entry point of ``sim_node``."""
+    return run_node(SimNode, argv, doc=__doc__, usage="sim_node [--ros-args -p scene:=NAME -p camera_rate:=10.0 ...]",
+                    on_exit=lambda node: node.close())
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

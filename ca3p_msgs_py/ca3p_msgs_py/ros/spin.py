@@ -1,0 +1,59 @@
+"""One entry-point helper for every node: ``--help``, init, build, spin, clean shut-down.
+
+Example::
+
+    def main(argv=None) -> int:
+        return run_node(PlannerNode, argv, threads=3, usage="planner_node [--ros-args -p scene_file:=NAME]",
+                        doc=__doc__)
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+
+from ..environment import apply_to_current_process
+from ..errors import SceneError
+
+
+def run_node(make_node: Callable, argv=None, *, threads: int = 1, usage: str = "", doc: str = "",
+             on_exit: Callable | None = None) -> int:
+    """Run one node until Ctrl-C, SIGTERM (rclpy's handler) or shutdown; returns the exit code.
+
+    ``make_node()`` builds the node after ``rclpy.init``; a ``SceneError``/``ValueError`` there is
+    printed and gives exit code 2. ``threads > 1`` spins a MultiThreadedExecutor. ``on_exit(node)``
+    runs before the node is destroyed (e.g. to stop a robot).
+    """
+    args = list(sys.argv if argv is None else argv)
+    if "-h" in args[1:] or "--help" in args[1:]:
+        print(doc.strip())
+        if usage:
+            print(f"\nusage: {usage}")
+        return 0
+    apply_to_current_process()
+    rclpy.init(args=args)
+    try:
+        node = make_node()
+    except (SceneError, ValueError) as exc:
+        print(f"{args[0] if args else 'node'}: error: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if on_exit is not None:
+            try:
+                on_exit(node)
+            except Exception as exc:  # noqa: BLE001 - shut-down must go on; say what failed
+                print(f"on exit: {exc!r}", file=sys.stderr)
+        node.destroy_node()
+        executor.shutdown()
+        rclpy.try_shutdown()
+    return 0
