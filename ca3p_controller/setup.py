@@ -25,7 +25,8 @@ setup(
     entry_points={
         "console_scripts": [
             "ca3p-mpc-bench = ca3p_controller.bench:main",
-
+            "controller_node = ca3p_controller.node:main",
+            "ca3p-controller-node = ca3p_controller.node:main",
         ],
     },
 )

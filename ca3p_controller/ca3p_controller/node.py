@@ -1,0 +1,296 @@
+"""``controller_node``: executes the plan it asked for, switches faces, replans; the pusher command.
+
+A goal on ``goal_pose`` starts a run: the node calls ``/plan`` (start = the target's current pose),
+executes only the control sequence whose id matches the answer and whose start is near the current
+state, and replans from the current state when tracking fails (:mod:`ca3p_controller.supervisor`).
+It publishes the rod tip velocity on ``pusher/cmd_vel`` (TwistStamped, world) at ``control_rate``
+of the node's clock (sim time under ``use_sim_time``) and one status per tick on ``/diagnostics``
+(``ca3p_controller: execution``). ``controller/stop`` (Trigger) ends the run and stops the pusher;
+``controller/pause`` (SetBool) holds it (the plan's clock stops with it). The pusher stops when
+perception of the target or the rod pose goes stale. A run succeeds when the plan is executed and
+the target is within the scene's ``goal.execution_tolerance`` of the goal; otherwise it replans
+(bounded by ``max_replans``). Parameters and defaults: ``config/controller.yaml``.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import rclpy
+from ca3p_msgs_py.codecs.diagnostics import ERROR, OK, WARN, diagnostic_array, make_status
+from ca3p_msgs_py.codecs.plan_msgs import trajectory_to_plan
+from ca3p_msgs_py.codecs.plan_request import make_plan_request, twist_command
+from ca3p_msgs_py.codecs.pose import planar_from_pose_stamped
+from ca3p_msgs_py.codecs.scene_markers import markers_to_scene
+from ca3p_msgs_py.codecs.time import time_to_ns
+from ca3p_msgs_py.errors import CodecError, SceneError
+from ca3p_msgs_py.ros.qos import LATCHED_QOS, qos_for
+from ca3p_msgs_py.scene_io import DEFAULT_SCENE, load_scene
+from ca3p_planner.mechanics import PushedBody
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from nav_msgs.srv import GetPlan
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from std_srvs.srv import SetBool, Trigger
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
+
+from ca3p_msgs_py import names
+
+from .executor import ExecutorConfig
+from .supervisor import Frame, RunState, RunSupervisor, SupervisorConfig
+
+STATUS_NAME = "ca3p_controller: execution"
+READY_LOG = "controller_node ready"
+MAX_KEPT_CONTROLS = 8  #: control sequences kept while waiting for the one a /plan answer names
+
+
+def _float(lo: float, hi: float, text: str) -> ParameterDescriptor:
+    return ParameterDescriptor(description=text, floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)])
+
+
+class ControllerNode(Node):
+    """See the module docstring."""
+
+    def __init__(self, **kwargs):
+        super().__init__("ca3p_controller", **kwargs)
+        p = self.declare_parameter
+        p("scene_file", DEFAULT_SCENE, ParameterDescriptor(description="scene geometry (name or ca3p-scene/1 path)"))
+        p("control_rate", 25.0, _float(1.0, 500.0, "control and command rate, Hz of the node's clock"))
+        p("push_speed", 0.05, _float(0.001, 0.2, "rod speed of the re-timed nominal while pushing, m/s"))
+        p("free_speed", 0.1, _float(0.001, 0.5, "rod speed in free motion, m/s"))
+        p("max_position_error", 0.02, _float(0.001, 1.0, "tracking error that triggers a replan, m"))
+        p("max_angle_error", 0.2, _float(0.01, 3.14, "tracking error that triggers a replan, rad"))
+        p("max_obstacle_deviation", 0.03, _float(0.001, 1.0, "obstacle distance from its prediction "
+                                                           "that triggers a replan, m"))
+        p("max_replans", 4, ParameterDescriptor(description="replans per run before it fails",
+                                                integer_range=[IntegerRange(from_value=0, to_value=100, step=1)]))
+        p("max_plan_failures", 3, ParameterDescriptor(description="failed /plan answers per run before it fails",
+                                                      integer_range=[IntegerRange(from_value=1, to_value=100, step=1)]))
+        p("plan_timeout", 120.0, _float(1.0, 3600.0, "wait for a /plan answer before it counts as failed, s"))
+        p("stale_time", 0.5, _float(0.05, 10.0, "target measurement age that stops the pusher, s"))
+        p("scene_topic", names.SCENE_STATE, ParameterDescriptor(description="scene-state MarkerArray topic"))
+        p("rod_topic", names.ROD_TIP_POSE, ParameterDescriptor(description="rod tip PoseStamped topic (world)"))
+        g = lambda name: self.get_parameter(name).value  # noqa: E731
+        self.scene = load_scene(g("scene_file"))
+        self.period = 1.0 / float(g("control_rate"))
+        ecfg = ExecutorConfig(push_speed=float(g("push_speed")), free_speed=float(g("free_speed")),
+                              control_period=self.period, max_position_error=float(g("max_position_error")),
+                              max_angle_error=float(g("max_angle_error")),
+                              max_obstacle_deviation=float(g("max_obstacle_deviation")),
+                              stale_time=float(g("stale_time")))
+        body = PushedBody.from_body(self.scene.target, self.scene.target.mass, self.scene.friction.pusher_slider)
+        clear_height = max(b.height for b in self.scene.bodies)  # the rod moves over the tallest body
+        self.supervisor = RunSupervisor(body, clear_height, SupervisorConfig(
+            max_replans=int(g("max_replans")), max_plan_failures=int(g("max_plan_failures")),
+            plan_timeout_s=float(g("plan_timeout")), stale_time_s=float(g("stale_time")), executor=ecfg,
+            goal_tolerance=(self.scene.goal.execution_tolerance.position, self.scene.goal.execution_tolerance.angle)))
+        self.rod: np.ndarray | None = None
+        self.rod_stamp: float | None = None
+        self.target_pose = None
+        self.target_stamp: float | None = None
+        self.frames: list[Frame] = []
+        self.obstacles: dict = {}
+        self.controls: dict[int, JointTrajectory] = {}  # the latest few control sequences by plan id
+        self.missed = 0
+        self._reported = (RunState.IDLE, 0, 0)  # (state, replans, plan failures) last logged
+        self.cmd_pub = self.create_publisher(TwistStamped, names.PUSHER_COMMAND, qos_for(names.PUSHER_COMMAND))
+        self.diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos_for(names.DIAGNOSTICS))
+        self.create_subscription(PoseStamped, names.GOAL_POSE, self.on_goal, qos_for(names.GOAL_POSE))
+        self.create_subscription(JointTrajectory, names.PLAN_CONTROL, self.on_control, LATCHED_QOS)
+        self.create_subscription(MarkerArray, g("scene_topic"), self.on_scene, qos_for(names.SCENE_STATE))
+        self.create_subscription(PoseStamped, g("rod_topic"), self.on_rod, qos_for(names.ROD_TIP_POSE))
+        self.plan_client = self.create_client(GetPlan, names.PLAN_SERVICE)
+        self.create_service(Trigger, names.CONTROLLER_STOP, self.on_stop)
+        self.create_service(SetBool, names.CONTROLLER_PAUSE, self.on_pause)
+        self.create_timer(self.period, self.on_tick)
+        self.get_logger().info(f"{READY_LOG}: scene {self.scene.name}, {1 / self.period:.0f} Hz")
+
+    def now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    # -- inputs ---------------------------------------------------------------------------------
+    def on_goal(self, msg: PoseStamped) -> None:
+        try:
+            goal = planar_from_pose_stamped(msg, field="goal")
+            if goal is None:
+                raise CodecError("goal.pose.orientation", "the zero quaternion is not a goal")
+            if not self.scene.in_workspace(np.array([goal[:2]], float))[0]:
+                raise ValueError(f"goal position {np.round(goal[:2], 4).tolist()} m is outside the workspace "
+                                 f"x {list(self.scene.workspace_x)}, y {list(self.scene.workspace_y)}")
+            self.supervisor.set_goal(goal, self.now_s())
+        except (CodecError, ValueError) as exc:
+            self.get_logger().error(f"goal refused: {exc}")
+            return
+        self.get_logger().info(f"goal {np.round(goal, 4).tolist()}: asking /plan")
+
+    def on_control(self, msg: JointTrajectory) -> None:
+        plan_id = time_to_ns(msg.header.stamp)
+        sup = self.supervisor
+        if sup.state not in (RunState.PLANNING, RunState.WAITING_PLAN) and plan_id != sup.expected_plan_id:
+            self.get_logger().info(f"control sequence {plan_id} ignored: not a plan this controller asked for")
+        self.controls[plan_id] = msg  # a foreign sequence must not push the asked-for one out
+        while len(self.controls) > MAX_KEPT_CONTROLS:
+            self.controls.pop(next(iter(self.controls)))
+        self._try_execute()
+
+    def on_scene(self, msg: MarkerArray) -> None:
+        try:
+            measured = markers_to_scene(msg, self.scene)
+        except (CodecError, SceneError, ValueError) as exc:
+            self.get_logger().warning(f"scene message ignored: {exc}", throttle_duration_sec=2.0)
+            return
+        for line in measured.problems:
+            self.get_logger().warning(f"scene state: {line}", throttle_duration_sec=5.0)
+        target = measured.bodies.get(self.scene.target.name)
+        if target is not None:
+            stamp = target.stamp_ns * 1e-9
+            if self.target_stamp is None or stamp > self.target_stamp:
+                self.target_pose, self.target_stamp = target.pose, stamp
+                self.frames.append(Frame(stamp, target.pose))
+        self.obstacles.update({n: m.pose for n, m in measured.bodies.items() if n != self.scene.target.name})
+
+    def on_rod(self, msg: PoseStamped) -> None:
+        p = msg.pose.position
+        rod = np.array([p.x, p.y, p.z], float)
+        if not np.all(np.isfinite(rod)):
+            self.get_logger().warning(f"rod tip pose ignored: not finite {rod.tolist()}", throttle_duration_sec=2.0)
+            return
+        self.rod, self.rod_stamp = rod, time_to_ns(msg.header.stamp) * 1e-9
+
+    def on_stop(self, request, response):
+        self.supervisor.stop("controller/stop called")
+        self.cmd_pub.publish(twist_command((0.0, 0.0, 0.0), self.get_clock().now().nanoseconds))
+        response.success, response.message = True, "run stopped, pusher halted"
+        return response
+
+    def on_pause(self, request, response):
+        self.supervisor.set_paused(bool(request.data), self.now_s())
+        if request.data:
+            self.cmd_pub.publish(twist_command((0.0, 0.0, 0.0), self.get_clock().now().nanoseconds))
+        response.success, response.message = True, "paused" if request.data else "resumed"
+        return response
+
+    # -- plan requests --------------------------------------------------------------------------
+    def _request_plan(self, request_id: int) -> None:
+        if not self.plan_client.service_is_ready():
+            self.supervisor.on_plan_answer(None, self.now_s(), "the /plan service is not available", request_id)
+            return
+        future = self.plan_client.call_async(make_plan_request(self.supervisor.goal))
+        future.add_done_callback(lambda f: self._on_plan_answer(f, request_id))
+        self.get_logger().info(f"/plan request {request_id} sent")
+
+    def _on_plan_answer(self, future, request_id: int) -> None:
+        try:
+            path = future.result().plan
+        except Exception as exc:  # noqa: BLE001 - a failed call is a failed answer, reported
+            self.supervisor.on_plan_answer(None, self.now_s(), f"/plan call failed: {exc}", request_id)
+            return
+        plan_id = time_to_ns(path.header.stamp) if path.poses else None
+        self.get_logger().info(f"/plan request {request_id} answered: plan id {plan_id}")
+        self.supervisor.on_plan_answer(plan_id, self.now_s(), "empty path (see the planner's status)", request_id)
+        self._try_execute()
+
+    def _try_execute(self) -> None:
+        sup = self.supervisor
+        if sup.state is not RunState.WAITING_PLAN or sup.expected_plan_id not in self.controls:
+            return
+        if self.target_pose is None or self.rod is None:
+            return  # retried from the tick until measurements arrive (or the wait times out)
+        try:
+            plan = trajectory_to_plan(self.controls[sup.expected_plan_id], scene=self.scene.name)
+        except CodecError as exc:
+            self.get_logger().error(f"control sequence refused: {exc}")
+            return
+        if sup.on_control_sequence(plan, self.now_s(), self.target_pose, self.rod):
+            self.get_logger().info(sup.message)
+
+    # -- the control tick -----------------------------------------------------------------------
+    def on_tick(self) -> None:
+        try:
+            self._tick()
+        except Exception as exc:  # noqa: BLE001 - a bug must not leave the rod moving: stop, fail the run, report
+            self.cmd_pub.publish(twist_command((0.0, 0.0, 0.0), self.get_clock().now().nanoseconds))
+            self.supervisor.abort(f"internal error in the control tick: {exc!r}")
+            self.get_logger().error(f"control tick failed: {exc!r}; pusher stopped", throttle_duration_sec=1.0)
+
+    def _tick(self) -> None:
+        t = self.now_s()
+        if self.supervisor.state is RunState.WAITING_PLAN:
+            self._try_execute()
+        if self.rod is None:
+            return
+        frames, self.frames = self.frames, []
+        tick = self.supervisor.tick(t, self.rod, frames, self.obstacles, self.target_stamp, self.rod_stamp)
+        if tick.request_plan:
+            self._request_plan(tick.request_id)
+        self.cmd_pub.publish(twist_command(tuple(float(v) for v in tick.velocity),
+                                           self.get_clock().now().nanoseconds))
+        if tick.command is not None and tick.command.missed_deadline:
+            self.missed += 1
+        self._log_transition()
+        self._publish_status(tick)
+
+    def _log_transition(self) -> None:
+        """Log the supervisor's message when the run state changes or a replan or failed request happens."""
+        sup = self.supervisor
+        now = (sup.state, sup.replans, sup.plan_failures)
+        if now == self._reported:
+            return
+        bad = sup.state in (RunState.FAILED, RunState.STOPPED) or now[1:] != self._reported[1:]
+        self._reported = now
+        if bad:  # two call sites: an rclpy logger call site keeps one severity
+            self.get_logger().warning(f"{sup.state}: {sup.message}")
+        else:
+            self.get_logger().info(f"{sup.state}: {sup.message}")
+
+    def _publish_status(self, tick) -> None:
+        sup, cmd = self.supervisor, tick.command
+        level = ERROR if sup.state is RunState.FAILED else (WARN if sup.replans else OK)
+        values = {"phase": sup.phase, "state": str(sup.state), "result": sup.result,
+                  "segment": cmd.segment if cmd else 0, "replans": sup.replans,
+                  "face_switches": sup.face_switches, "plan_id": sup.expected_plan_id or 0,
+                  "tracking_error_m": float(cmd.position_error) if cmd else 0.0,
+                  "tracking_error_rad": float(cmd.angle_error) if cmd else 0.0,
+                  "solve_time_s": float(cmd.solve_time) if cmd else 0.0, "missed_deadlines": self.missed,
+                  "mpc_mode": cmd.mode if cmd else "", "target_age_s":
+                      (self.now_s() - self.target_stamp) if self.target_stamp is not None else float("nan")}
+        self.diag_pub.publish(diagnostic_array([make_status(STATUS_NAME, level, sup.message, values)],
+                                               self.get_clock().now().nanoseconds))
+
+
+def main(argv=None) -> int:
+    args = sys.argv if argv is None else argv
+    if "-h" in args or "--help" in args:
+        print(__doc__)
+        print("usage: controller_node [--ros-args -p scene_file:=NAME -p control_rate:=25.0 ...]")
+        return 0
+    rclpy.init(args=args)
+    try:
+        node = ControllerNode()
+    except (SceneError, ValueError, ParameterException) as exc:
+        print(f"controller_node: error: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        try:
+            node.cmd_pub.publish(twist_command((0.0, 0.0, 0.0), node.get_clock().now().nanoseconds))
+        except Exception:  # noqa: BLE001 - the context may already be gone at shutdown
+            pass
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,289 @@
+"""The run supervisor: goal → plan request → execution → replans, pure (the node drives it).
+
+One run per goal. The supervisor asks for a plan (the node calls ``/plan``), accepts only the plan
+it asked for (the id the ``/plan`` response carried, and a start near the current state, checked
+by :func:`~ca3p_controller.executor.check_plan`), executes it with a
+:class:`~ca3p_controller.executor.PlanExecutor`, and asks for a new plan from the current state
+when the executor reports a failure (tracking error, contact lost, obstacle far from its
+prediction, no contact). Plan failures and replans are bounded; past the bound the run fails
+safely (pusher stopped) with the reason. Perception going stale stops the pusher (the executor's
+own check while pushing, and this supervisor's in every phase that moves the rod).
+
+A pause holds the rod still and freezes the plan's clock: the executor runs on *execution time*
+(sim time minus the time spent paused, :meth:`RunSupervisor.exec_time`), so the nominal does not
+run away while the rod waits. Every /plan request carries a number (:attr:`Tick.request_id`);
+an answer to an earlier request (a goal changed, a request timed out) is ignored.
+
+Times are sim seconds (the node's clock); velocities m/s in ``world``.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+from ca3p_msgs_py.geometry import wrap_angle
+from ca3p_msgs_py.plan import Plan
+from ca3p_planner.mechanics import PushedBody
+
+from .executor import Command, ExecutorConfig, Measurement, Phase, PlanExecutor, PlanRejected
+
+
+class RunState(enum.StrEnum):
+    IDLE = "idle"
+    PLANNING = "planning"  # a /plan request is out
+    WAITING_PLAN = "waiting_plan"  # the response came; waiting for the matching control sequence
+    EXECUTING = "executing"
+    SUCCEEDED = "succeeded"
+    FAILED = "failed"
+    STOPPED = "stopped"
+
+
+@dataclass(frozen=True)
+class Frame:
+    """A camera measurement of the target: ``stamp`` s (image time), ``pose`` (x, y, theta) in world."""
+
+    stamp: float
+    pose: tuple[float, float, float]
+
+
+@dataclass
+class SupervisorConfig:
+    max_replans: int = 4  #: replans after execution failures before the run fails
+    max_plan_failures: int = 3  #: failed /plan answers (per run) before the run fails
+    plan_wait_s: float = 10.0  #: s (sim) to wait for the control sequence of an answered request
+    plan_timeout_s: float = 120.0  #: s (sim) to wait for a /plan answer before counting a failed request
+    retry_delay_s: float = 1.0  #: s (sim) between a failed /plan request and the next one
+    stale_time_s: float = 0.5  #: s without a target measurement (or a rod pose) that stops the pusher
+    #: (position m, angle rad) the target must end within, else the executed plan counts as failed
+    #: and a new one is asked for; None: the plan's end is success
+    goal_tolerance: tuple[float, float] | None = None
+    #: free motion (approach, switch, retreat) that moves the rod less than ``stuck_distance_m`` in
+    #: ``stuck_time_s`` while commanded counts as blocked (an unreachable waypoint, the rod on a body)
+    stuck_time_s: float = 3.0
+    stuck_distance_m: float = 0.002
+    executor: ExecutorConfig = field(default_factory=ExecutorConfig)
+
+
+@dataclass
+class Tick:
+    """What the node does after a tick: send ``velocity``; call /plan if ``request_plan``.
+
+    ``request_id`` numbers that request; hand it back with its answer (:meth:`RunSupervisor.on_plan_answer`).
+    """
+
+    velocity: np.ndarray
+    request_plan: bool = False
+    command: Command | None = None
+    request_id: int = 0
+
+
+class RunSupervisor:
+    """See the module docstring. Call ``set_goal``, then ``tick`` at the control rate."""
+
+    def __init__(self, body: PushedBody, object_height: float, config: SupervisorConfig | None = None):
+        self.body, self.object_height = body, float(object_height)
+        self.cfg = config or SupervisorConfig()
+        self.state = RunState.IDLE
+        self.goal: tuple | None = None
+        self.executor: PlanExecutor | None = None
+        self.expected_plan_id: int | None = None
+        self.replans = self.plan_failures = self.face_switches = self.plans_executed = 0
+        self.result = ""  # "" while running or idle; "success" or a failure reason at the end
+        self.message = ""
+        self.paused = False
+        self.last_target: Frame | None = None  # the newest target measurement handed to tick
+        self._pauses: list[list[float]] = []  # [start, end] sim s of each pause of this run (end inf: paused)
+        self._answered_at = 0.0
+        self._segment = 0
+        self._pending_request = False
+        self._request_not_before = -np.inf  # sim s: no /plan request before this (retry delay)
+        self.request_id = 0  # number of the latest /plan request
+        self._requested_at: float | None = None  # sim s the outstanding request went out
+        self._progress: tuple[float, np.ndarray] | None = None  # (sim s, rod) of the last free-motion progress
+
+    # -- events -------------------------------------------------------------------------------
+    def set_goal(self, goal, t: float) -> None:
+        """Start a new run towards ``goal`` (x, y, theta); an earlier run is abandoned."""
+        g = np.asarray(goal, float)
+        if g.shape != (3,) or not np.all(np.isfinite(g)):
+            raise ValueError(f"goal must be 3 finite numbers [x, y, theta], got {goal!r}")
+        self.goal = tuple(float(v) for v in g)
+        self.executor, self.expected_plan_id = None, None
+        self.replans = self.plan_failures = self.face_switches = self.plans_executed = 0
+        self.result, self.message = "", "planning"
+        self.state, self._pending_request = RunState.PLANNING, True
+        self._request_not_before, self._requested_at = -np.inf, None
+        self._pauses = [[float(t), np.inf]] if self.paused else []
+
+    def on_plan_answer(self, plan_id: int | None, t: float, message: str = "", request_id: int | None = None) -> None:
+        """The /plan response: the plan id (its path's header.stamp) or None for an empty path.
+
+        ``request_id`` (from :attr:`Tick.request_id`): an answer to any but the latest request is ignored.
+        """
+        if self.state is not RunState.PLANNING or self._requested_at is None:
+            return
+        if request_id is not None and int(request_id) != self.request_id:
+            return
+        self._requested_at = None
+        if plan_id is None:
+            return self._plan_failed(t, message)
+        self.expected_plan_id, self._answered_at = int(plan_id), float(t)
+        self.state = RunState.WAITING_PLAN
+
+    def _plan_failed(self, t: float, message: str) -> None:
+        self.plan_failures += 1
+        if self.plan_failures >= self.cfg.max_plan_failures:
+            return self._finish(RunState.FAILED, "planning_failed",
+                                f"{self.plan_failures} plan requests failed: {message}")
+        self.message, self._pending_request = f"plan request failed ({message}); asking again", True
+        self._request_not_before = float(t) + self.cfg.retry_delay_s
+
+    def on_control_sequence(self, plan: Plan, t: float, target_pose, rod) -> bool:
+        """A control sequence arrived; executes it when it is the plan asked for. True if accepted."""
+        if self.state is not RunState.WAITING_PLAN or int(plan.plan_id) != self.expected_plan_id:
+            return False
+        executor = PlanExecutor(self.body, plan, self.object_height, self.cfg.executor,
+                                expected_plan_id=self.expected_plan_id)
+        try:
+            executor.start(self.exec_time(t), target_pose, rod)
+        except PlanRejected as exc:
+            self._execution_failed(f"plan rejected: {exc}")
+            return False
+        self.executor, self.state, self._segment, self._progress = executor, RunState.EXECUTING, 0, None
+        self.plans_executed += 1
+        self.message = f"executing plan {plan.plan_id} ({len(executor.segments)} face segments)"
+        return True
+
+    def stop(self, why: str = "stop requested") -> None:
+        """End the run (its result ``stopped``); the pusher stays stopped until a new goal."""
+        if self.state in (RunState.PLANNING, RunState.WAITING_PLAN, RunState.EXECUTING):
+            self._finish(RunState.STOPPED, "stopped", why)
+
+    def abort(self, why: str) -> None:
+        """End the run as failed (result ``internal_error``): the caller hit a fault it cannot recover from."""
+        if self.state in (RunState.PLANNING, RunState.WAITING_PLAN, RunState.EXECUTING):
+            self._finish(RunState.FAILED, "internal_error", why)
+
+    def set_paused(self, paused: bool, t: float) -> None:
+        """Hold (``True``) or resume the rod at sim time ``t``; the plan's clock stops while paused."""
+        paused = bool(paused)
+        if paused and not self.paused:
+            self._pauses.append([float(t), np.inf])
+        elif not paused and self.paused and self._pauses:
+            self._pauses[-1][1] = float(t)
+        self.paused, self._progress = paused, None
+
+    def exec_time(self, t: float) -> float:
+        """Execution time of sim time ``t``: ``t`` minus the time paused before it (s)."""
+        t = float(t)
+        return t - sum(max(0.0, min(t, b) - a) for a, b in self._pauses)
+
+    # -- the control tick -----------------------------------------------------------------------
+    def tick(self, t: float, rod, frames: list[Frame], obstacles: dict, last_target_stamp: float | None,
+             rod_stamp: float | None = None) -> Tick:
+        """One control tick at sim time ``t``: the rod velocity to send and whether to call /plan.
+
+        ``rod`` (x, y, z) m measured at ``rod_stamp`` (None: now); ``frames`` the target measurements
+        that arrived since the last tick; ``last_target_stamp`` the newest target measurement's time.
+        """
+        out = Tick(np.zeros(3), request_id=self.request_id)
+        for f in frames:
+            if self.last_target is None or f.stamp >= self.last_target.stamp:
+                self.last_target = f
+        if self._pending_request and t >= self._request_not_before:
+            return self._send_request(t, out)
+        if (self.state is RunState.PLANNING and self._requested_at is not None
+                and t - self._requested_at > self.cfg.plan_timeout_s):
+            self._requested_at = None
+            self._plan_failed(t, f"no /plan answer within {self.cfg.plan_timeout_s} s")
+            return out
+        if self.state is RunState.WAITING_PLAN and t - self._answered_at > self.cfg.plan_wait_s:
+            self._execution_failed(f"no control sequence for plan {self.expected_plan_id} "
+                                   f"within {self.cfg.plan_wait_s} s")
+            return out
+        if self.state is not RunState.EXECUTING or self.paused:
+            return out
+        if rod_stamp is not None and t - rod_stamp > self.cfg.stale_time_s:
+            self.message = f"rod pose not measured for {t - rod_stamp:.2f} s: pusher stopped"
+            return out
+        stale = last_target_stamp is None or t - last_target_stamp > self.cfg.stale_time_s
+        shifted = [Frame(self.exec_time(f.stamp), f.pose) for f in frames]
+        cmd = self.executor.tick(self.exec_time(t), Measurement(np.asarray(rod, float), shifted, dict(obstacles)))
+        out.command = cmd
+        if cmd.segment != self._segment:
+            self._segment = cmd.segment
+            self.face_switches += 1
+        if cmd.phase is Phase.DONE:
+            miss = self._goal_miss()
+            if miss:
+                self._execution_failed(miss)
+            else:
+                self._finish(RunState.SUCCEEDED, "success", "plan executed")
+        elif cmd.phase is Phase.FAILED:
+            self._execution_failed(f"{cmd.failure}: {cmd.message}")
+        elif stale:
+            age = "ever" if last_target_stamp is None else f"for {t - last_target_stamp:.2f} s"
+            self.message = f"target not measured {age}: pusher stopped"
+        else:
+            out.velocity = np.asarray(cmd.velocity, float)
+            if self._blocked(t, np.asarray(rod, float), cmd.phase, out.velocity):
+                out.velocity = np.zeros(3)
+        if self._pending_request and t >= self._request_not_before:
+            return self._send_request(t, out)
+        return out
+
+    # -- internals ------------------------------------------------------------------------------
+    def _send_request(self, t: float, out: Tick) -> Tick:
+        self.request_id += 1
+        self._pending_request, self._requested_at = False, float(t)
+        out.request_plan, out.request_id = True, self.request_id
+        return out
+
+    def _blocked(self, t: float, rod: np.ndarray, phase: Phase, velocity: np.ndarray) -> bool:
+        """True (and the execution failed) when commanded free motion has not moved the rod for too long."""
+        if phase not in (Phase.APPROACH, Phase.SWITCH, Phase.RETREAT) or float(np.linalg.norm(velocity)) < 1e-3:
+            self._progress = None
+            return False
+        if self._progress is None or float(np.linalg.norm(rod - self._progress[1])) > self.cfg.stuck_distance_m:
+            self._progress = (float(t), rod.copy())
+            return False
+        if t - self._progress[0] <= self.cfg.stuck_time_s:
+            return False
+        self._progress = None
+        self._execution_failed(f"rod blocked in {phase}: moved less than {self.cfg.stuck_distance_m * 1e3:.0f} mm "
+                               f"in {self.cfg.stuck_time_s} s while commanded {np.linalg.norm(velocity):.3f} m/s "
+                               f"at {np.round(rod, 4).tolist()}")
+        return True
+
+    def _goal_miss(self) -> str:
+        """Why the executed plan missed the goal ("" when it did not, or when there is nothing to check)."""
+        if self.cfg.goal_tolerance is None or self.last_target is None or self.goal is None:
+            return ""
+        p, g = np.asarray(self.last_target.pose, float), np.asarray(self.goal, float)
+        dp, da = float(np.hypot(*(p[:2] - g[:2]))), abs(float(wrap_angle(p[2] - g[2])))
+        tol_p, tol_a = self.cfg.goal_tolerance
+        if dp <= tol_p and da <= tol_a:
+            return ""
+        return (f"plan executed but the target is {dp:.3f} m / {da:.3f} rad from the goal "
+                f"(tolerance {tol_p} m / {tol_a} rad)")
+
+    def _execution_failed(self, why: str) -> None:
+        self.executor = None
+        if self.replans >= self.cfg.max_replans:
+            return self._finish(RunState.FAILED, "replan_limit", f"{why}; {self.replans} replans used")
+        self.replans += 1
+        self.state, self._pending_request = RunState.PLANNING, True
+        self.message = f"{why}; replanning ({self.replans}/{self.cfg.max_replans})"
+
+    def _finish(self, state: RunState, result: str, message: str) -> None:
+        self.state, self.result, self.message = state, result, message
+        self.executor, self._pending_request, self._requested_at = None, False, None
+
+    @property
+    def phase(self) -> str:
+        """The executor's phase while executing, else the run state."""
+        if self.state is RunState.EXECUTING and self.executor is not None:
+            return str(self.executor.phase)
+        return {RunState.SUCCEEDED: "done", RunState.FAILED: "failed"}.get(self.state, str(self.state))

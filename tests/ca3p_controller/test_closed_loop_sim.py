@@ -1,0 +1,156 @@
+"""Closed loop in pybullet, in-process, no ROS: SimWorld + PlanExecutor on real planner output.
+
+The controller ticks at 25 Hz of sim time; the "camera" is the ground truth (``world.body_poses()``)
+sampled at 12.5 Hz and delivered one frame late (stamp = capture time, as the perception node stamps
+its images); the rod tip is read each tick (the arm's joint encoders). Nothing is rendered. Tracking
+and clearances are measured on the ground truth, not on the controller's own estimate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pytest
+from ca3p_controller.executor import ExecutorConfig, Measurement, Phase, PlanExecutor
+from ca3p_controller.retime import segments_from_plan
+from ca3p_controller.supervisor import Frame
+from ca3p_msgs_py.geometry import wrap_angle
+from ca3p_msgs_py.plan import Plan
+from ca3p_msgs_py.scene_io import load_scene
+from ca3p_planner.collision import disc_polygon_distance
+from ca3p_planner.mechanics import ROD_RADIUS, PushedBody
+from ca3p_planner.planner import plan as make_plan
+from ca3p_planner.problem import PlannerOptions
+from ca3p_sim.world import SimWorld
+
+pytestmark = pytest.mark.slow
+
+CONTROL_PERIOD = 0.04  #: s, 25 Hz
+CAMERA_PERIOD = 0.08  #: s, 12.5 Hz; each frame reaches the controller one camera period after capture
+
+
+@dataclass
+class Tick:
+    t: float
+    phase: Phase
+    segment: int
+    truth: dict  #: name -> (x, y, theta), ground truth at t
+    rod: np.ndarray  #: rod tip (x, y, z) at t
+    nominal: np.ndarray | None  #: executor's nominal (X, Y, theta, s) at t, while pushing
+
+
+def _body(scene) -> PushedBody:
+    return PushedBody.from_body(scene.target, scene.target.mass, scene.friction.pusher_slider)
+
+
+def _sub_plan(plan: Plan, a: int, b: int) -> Plan:
+    """Steps ``a..b`` (inclusive) of ``plan`` as a plan of their own, times from 0."""
+    t0 = plan.steps[a].t
+    steps = [replace(s, t=s.t - t0, face_switch=s.face_switch and k > a)
+             for k, s in enumerate(plan.steps[a:b + 1], a)]
+    return Plan(scene=plan.scene, planner=plan.planner, steps=steps, step_time=plan.step_time, plan_id=plan.plan_id)
+
+
+def _plan(scene_name: str, seed: int) -> tuple:
+    scene = load_scene(scene_name)
+    result = make_plan(scene, "ca3p", PlannerOptions(seed=seed, time_limit=30.0))
+    assert result.plan is not None, f"{scene_name} seed {seed}: no plan ({result})"
+    return scene, result.plan
+
+
+def _run(scene, plan: Plan, cfg: ExecutorConfig, t_max: float) -> tuple[list[Tick], object]:
+    """Execute ``plan`` in a SimWorld of ``scene`` (target put at the plan's start) until done/failed/t_max."""
+    body = _body(scene)
+    target = scene.target.name
+    height = max(b.height for b in scene.bodies)
+    log: list[Tick] = []
+    with SimWorld(scene, renderer="tiny") as w:
+        w.set_body_pose(target, plan.steps[0].pose)
+        w.advance(0.1)
+        ex = PlanExecutor(body, plan, height, cfg, expected_plan_id=plan.plan_id)
+        ex.start(w.time, w.body_poses()[target], w.rod_tip())
+        next_cam, in_flight, cmd = w.time, None, None
+        t_end = w.time + t_max
+        while w.time < t_end:
+            t = w.time
+            frames, obstacles = [], {}
+            if t + 1e-9 >= next_cam:  # capture now; deliver the previous capture (one frame of latency)
+                poses = w.body_poses()
+                if in_flight is not None:
+                    frames, obstacles = [in_flight[0]], in_flight[1]
+                in_flight = (Frame(t, poses[target]), {n: q for n, q in poses.items() if n != target})
+                next_cam += CAMERA_PERIOD
+            rod = w.rod_tip()
+            cmd = ex.tick(t, Measurement(rod, frames, obstacles))
+            nominal = ex.nominal_state(t)
+            log.append(Tick(t, cmd.phase, cmd.segment, w.body_poses(), rod,
+                            None if nominal is None else nominal.copy()))
+            if cmd.phase in (Phase.DONE, Phase.FAILED):
+                break
+            w.set_pusher_velocity(cmd.velocity)
+            t_next = t + cfg.control_period
+            while w.time + 0.5 * w.dt < t_next:
+                w.step()
+    return log, cmd
+
+
+def _push_errors(scene, log: list[Tick]) -> np.ndarray:
+    """(N, 2) true position (m) and angle (rad) errors to the nominal, at every push tick."""
+    body = _body(scene)
+    out = []
+    for k in log:
+        if k.phase is Phase.PUSH and k.nominal is not None:
+            x = body.centroid_pose(np.asarray(k.truth[scene.target.name], float))
+            out.append((np.hypot(*(x[:2] - k.nominal[:2])), abs(float(wrap_angle(x[2] - k.nominal[2])))))
+    return np.array(out).reshape(-1, 2)
+
+
+def test_first_face_segment_of_a_paper_plan_is_tracked_within_5mm_rms():
+    scene, plan = _plan("paper_scene2", seed=0)
+    seg = segments_from_plan(plan, _body(scene), 0.05)[0]
+    sub = _sub_plan(plan, *seg.steps)
+    assert len(sub.steps) >= 10, "the segment must be a real push, not a single step"
+    log, cmd = _run(scene, sub, ExecutorConfig(control_period=CONTROL_PERIOD), t_max=seg.duration + 15.0)
+    assert cmd.phase is Phase.DONE, f"execution ended {cmd.phase}: {cmd.failure} {cmd.message}"
+    err = _push_errors(scene, log)
+    push_time = len(err) * CONTROL_PERIOD
+    assert push_time >= 0.9 * seg.duration, (push_time, seg.duration)  # the whole segment was pushed
+    rms = float(np.sqrt(np.mean(err[:, 0] ** 2)))
+    rms_angle = float(np.sqrt(np.mean(err[:, 1] ** 2)))
+    print(f"paper_scene2 seed 0, face {seg.face}, {len(sub.steps)} steps, {push_time:.2f} s push: "
+          f"RMS {rms * 1e3:.2f} mm (max {err[:, 0].max() * 1e3:.2f} mm), RMS angle {np.degrees(rms_angle):.2f} deg")
+    assert rms < 0.005, f"RMS position error {rms * 1e3:.2f} mm"
+    assert rms_angle < np.radians(5.0), f"RMS angle error {np.degrees(rms_angle):.2f} deg"
+    # the target really went where the segment ends (ground truth, not the estimate)
+    body = _body(scene)
+    final = body.centroid_pose(np.asarray(log[-1].truth[scene.target.name], float))
+    assert np.hypot(*(final[:2] - seg.end[:2])) < 0.01
+
+
+def test_a_face_switch_touches_no_other_body():
+    scene, plan = _plan("ur5_tabletop", seed=0)
+    segs = segments_from_plan(plan, _body(scene), 0.05)
+    assert len(segs) >= 2 and segs[0].face != segs[1].face
+    a, b = segs[1].steps
+    sub = _sub_plan(plan, segs[0].steps[0], min(b, a + 4))  # the first segment, the switch, 4 steps after it
+    log, cmd = _run(scene, sub, ExecutorConfig(control_period=CONTROL_PERIOD), t_max=30.0)
+    assert cmd.phase is Phase.DONE, f"execution ended {cmd.phase}: {cmd.failure} {cmd.message}"
+    switch = [k for k in log if k.phase is Phase.SWITCH]
+    assert switch, "no switch phase was executed"
+    assert {k.segment for k in log if k.phase is Phase.PUSH} == {0, 1}
+    z = np.array([k.rod[2] for k in switch])
+    assert z.max() > max(b.height for b in scene.bodies), "the rod did not lift over the bodies"
+    first, last = switch[0].truth, switch[-1].truth
+    for body in scene.bodies:
+        moved = float(np.hypot(*(np.subtract(last[body.name][:2], first[body.name][:2]))))
+        assert moved < 0.001, f"{body.name} moved {moved * 1e3:.2f} mm during the face switch"
+        low = [k for k in switch if k.rod[2] < body.height + 0.001]  # above its top the rod cannot touch it
+        gaps = [float(disc_polygon_distance(k.rod[:2], ROD_RADIUS, body.polygon(k.truth[body.name]))) for k in low]
+        if gaps:
+            assert min(gaps) > 0.0, f"the rod came {-min(gaps) * 1e3:.2f} mm into {body.name} during the switch"
+    target = scene.target
+    closest = min(disc_polygon_distance(k.rod[:2], ROD_RADIUS, target.polygon(k.truth[target.name]))
+                  for k in switch if k.rod[2] < target.height + 0.001)
+    print(f"switch {switch[0].t:.2f}..{switch[-1].t:.2f} s sim, rod z {z.min():.3f}..{z.max():.3f} m, "
+          f"closest approach to the target while low {closest * 1e3:.1f} mm")

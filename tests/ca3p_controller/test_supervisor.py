@@ -1,0 +1,261 @@
+"""The run supervisor (pure): only its own plan runs, replans are bounded, stale perception, stop, pause.
+
+The executions run the real executor and MPC against the bench plant (a pushed box that is not the MPC's
+model, with a late camera), so "the pusher moves" and "the pusher stops" are the real commands.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from ca3p_controller.bench import box_body, straight_plan
+from ca3p_controller.executor import Phase
+from ca3p_controller.plant import BenchPlant, PlantConfig
+from ca3p_controller.supervisor import Frame, RunState, RunSupervisor, SupervisorConfig
+
+BODY, HEIGHT = box_body("paper_scene4")
+DT = 0.04
+
+
+def _plan(plan_id: int = 1_000_000_001):
+    plan = straight_plan(BODY, 0.1)
+    return dataclasses.replace(plan, plan_id=plan_id)
+
+
+class Loop:
+    """Supervisor + bench plant on one clock (s); the camera frames' newest stamp is the target stamp."""
+
+    def __init__(self, plan, cfg: SupervisorConfig | None = None):
+        self.plan = plan
+        p0 = np.asarray(plan.steps[0].pose, float)
+        rod0 = np.array([*(BODY.rod_position(p0, plan.steps[0].face, 0.0) - [0.03, 0.0]), 0.02])
+        self.plant = BenchPlant(BODY, p0, rod0, PlantConfig(seed=4))
+        self.sup = RunSupervisor(BODY, HEIGHT, cfg)
+        self.t = 0.0
+        self.last_stamp: float | None = 0.0
+        self.camera_on = True
+        self.requests: list[int] = []
+
+    def tick(self):
+        frames = [Frame(f.stamp, tuple(f.pose)) for f in self.plant.frames()] if self.camera_on else []
+        if frames:
+            self.last_stamp = max(f.stamp for f in frames)
+        out = self.sup.tick(self.t, self.plant.rod_position(), frames, {}, self.last_stamp)
+        if out.request_plan:
+            self.requests.append(out.request_id)
+        self.plant.step(out.velocity, DT)
+        self.t += DT
+        return out
+
+    def answer(self, plan=None):
+        """Answer the latest request with ``plan`` (default: this loop's plan) and deliver its control sequence."""
+        plan = plan or self.plan
+        self.sup.on_plan_answer(plan.plan_id, self.t, request_id=self.requests[-1])
+        return self.sup.on_control_sequence(plan, self.t, self.plant.pose, self.plant.rod_position())
+
+    def run_until(self, cond, t_max: float):
+        end = self.t + t_max
+        while self.t < end:
+            out = self.tick()
+            if cond(out):
+                return out
+        raise AssertionError(f"condition not met within {t_max} s (state {self.sup.state}, phase {self.sup.phase}, "
+                             f"{self.sup.message})")
+
+
+def _started(cfg: SupervisorConfig | None = None, plan=None) -> Loop:
+    loop = Loop(plan or _plan(), cfg)
+    loop.sup.set_goal(loop.plan.steps[-1].pose, loop.t)
+    assert loop.tick().request_plan
+    return loop
+
+
+def test_a_goal_asks_for_a_plan_and_runs_only_the_one_it_was_answered():
+    loop = _started()
+    sup = loop.sup
+    assert sup.state is RunState.PLANNING
+    sup.on_plan_answer(loop.plan.plan_id, loop.t, request_id=loop.requests[-1])
+    assert sup.state is RunState.WAITING_PLAN and sup.expected_plan_id == loop.plan.plan_id
+    foreign = _plan(loop.plan.plan_id + 7)
+    assert not sup.on_control_sequence(foreign, loop.t, loop.plant.pose, loop.plant.rod_position())
+    assert sup.state is RunState.WAITING_PLAN and sup.executor is None and sup.replans == 0
+    out = loop.tick()
+    assert np.all(out.velocity == 0.0) and out.command is None  # nothing executes a foreign plan
+    assert sup.on_control_sequence(loop.plan, loop.t, loop.plant.pose, loop.plant.rod_position())
+    assert sup.state is RunState.EXECUTING and sup.plans_executed == 1
+    out = loop.tick()
+    assert out.command.phase is Phase.APPROACH and np.linalg.norm(out.velocity) > 0.01
+
+
+def test_an_answer_to_an_earlier_request_is_ignored():
+    loop = _started()
+    first = loop.requests[-1]
+    loop.sup.set_goal((0.1, 0.4, 0.0), loop.t)  # a new goal while the first request is out
+    assert loop.tick().request_plan and loop.requests[-1] == first + 1
+    loop.sup.on_plan_answer(loop.plan.plan_id, loop.t, request_id=first)
+    assert loop.sup.state is RunState.PLANNING and loop.sup.expected_plan_id is None
+
+
+def test_a_plan_starting_far_from_the_current_state_is_rejected_and_replanned():
+    loop = _started()
+    loop.plant.x[0] += 0.05  # the target is 5 cm from where the plan starts
+    assert not loop.answer()
+    assert loop.sup.state is RunState.PLANNING and loop.sup.replans == 1 and loop.sup.executor is None
+    assert "plan rejected" in loop.sup.message and "from the current target pose" in loop.sup.message
+    out = loop.tick()
+    assert out.request_plan and np.all(out.velocity == 0.0)
+
+
+def test_replans_are_bounded_and_end_in_a_safe_failure():
+    loop = _started(SupervisorConfig(max_replans=2))
+    loop.plant.x[0] += 0.05
+    for k in range(3):  # every answer starts 5 cm off: rejected, replanned twice, then the run fails
+        assert not loop.answer()
+        if k < 2:
+            assert loop.tick().request_plan
+    sup = loop.sup
+    assert sup.state is RunState.FAILED and sup.result == "replan_limit" and sup.replans == 2
+    for _ in range(10):  # no more requests, the pusher stays stopped
+        out = loop.tick()
+        assert not out.request_plan and np.all(out.velocity == 0.0)
+    assert sup.phase == "failed"
+
+
+def test_failed_plan_requests_are_bounded_and_retried_after_a_delay():
+    cfg = SupervisorConfig(max_plan_failures=3, retry_delay_s=0.2)
+    loop = _started(cfg)
+    for k in range(3):
+        loop.sup.on_plan_answer(None, loop.t, "empty path", request_id=loop.requests[-1])
+        if k < 2:
+            assert not loop.tick().request_plan  # not at once: after the retry delay
+            t_fail = loop.t - DT
+            out = loop.run_until(lambda o: o.request_plan, 1.0)
+            assert loop.t - DT - t_fail >= cfg.retry_delay_s - 1e-9 and np.all(out.velocity == 0.0)
+    assert loop.sup.state is RunState.FAILED and loop.sup.result == "planning_failed"
+    assert not any(loop.tick().request_plan for _ in range(30))
+
+
+def test_a_request_that_gets_no_answer_times_out_and_counts_as_a_failure():
+    loop = _started(SupervisorConfig(plan_timeout_s=0.5, retry_delay_s=0.0))
+    loop.run_until(lambda o: o.request_plan, 1.0)
+    assert loop.sup.plan_failures == 1 and "no /plan answer" in loop.sup.message
+    assert loop.requests == [1, 2]
+
+
+def test_stale_perception_stops_the_pusher_and_the_push_asks_for_a_new_plan():
+    loop = _started(SupervisorConfig(stale_time_s=0.2))  # the executor's own limit stays 0.5 s
+    assert loop.answer()
+    loop.run_until(lambda o: o.command is not None and o.command.phase is Phase.PUSH, 8.0)
+    moving = loop.run_until(lambda o: np.linalg.norm(o.velocity[:2]) > 0.01, 2.0)
+    assert moving.command.phase is Phase.PUSH
+    loop.camera_on = False  # the camera goes dark while pushing
+    t_dark, last = loop.t, loop.last_stamp
+    out = loop.run_until(lambda o: np.all(o.velocity == 0.0), 2.0)
+    assert out.command.phase is Phase.PUSH and np.linalg.norm(out.command.velocity) > 0.01  # the MPC would push
+    assert loop.t - DT - last == pytest.approx(0.2, abs=DT + 1e-9) and loop.t - t_dark < 0.4
+    assert "pusher stopped" in loop.sup.message
+    out = loop.run_until(lambda o: o.request_plan, 2.0)  # the executor's own check fails the push: replan
+    assert loop.sup.replans == 1 and "stale_perception" in loop.sup.message
+    assert np.all(out.velocity == 0.0) and loop.t - DT - last > 0.5 - 1e-9
+
+
+def test_stale_perception_also_holds_the_free_approach():
+    loop = _started()
+    assert loop.answer()
+    assert np.linalg.norm(loop.tick().velocity) > 0.01  # approaching
+    loop.camera_on = False
+    loop.last_stamp = loop.t - 1.0  # the last target measurement is 1 s old
+    out = loop.tick()
+    assert out.command.phase is Phase.APPROACH and np.all(out.velocity == 0.0)
+    assert "target not measured for" in loop.sup.message
+
+
+def test_stop_ends_the_run_and_keeps_the_pusher_stopped():
+    loop = _started()
+    assert loop.answer()
+    loop.run_until(lambda o: np.linalg.norm(o.velocity) > 0.01, 1.0)
+    loop.sup.stop("test")
+    assert loop.sup.state is RunState.STOPPED and loop.sup.result == "stopped" and loop.sup.executor is None
+    for _ in range(10):
+        out = loop.tick()
+        assert np.all(out.velocity == 0.0) and not out.request_plan
+    assert not loop.sup.on_control_sequence(loop.plan, loop.t, loop.plant.pose, loop.plant.rod_position())
+
+
+def test_pause_holds_the_rod_and_freezes_the_plans_clock():
+    loop = _started()
+    assert loop.answer()
+    loop.run_until(lambda o: o.command is not None and o.command.phase is Phase.PUSH, 8.0)
+    for _ in range(12):  # half a second into the push
+        assert loop.tick().command.phase is Phase.PUSH
+    loop.sup.set_paused(True, loop.t)
+    rod0, pose0 = loop.plant.rod_position(), loop.plant.pose.copy()
+    for _ in range(int(3.0 / DT)):  # 3 s paused: longer than the whole nominal is ahead of the rod
+        out = loop.tick()
+        assert np.all(out.velocity == 0.0) and out.command is None
+    np.testing.assert_allclose(loop.plant.rod_position(), rod0, atol=1e-9)
+    np.testing.assert_allclose(loop.plant.pose, pose0, atol=1e-9)
+    assert loop.sup.exec_time(loop.t) == pytest.approx(loop.t - 3.0, abs=DT)
+    loop.sup.set_paused(False, loop.t)
+    out = loop.run_until(lambda o: loop.sup.state is not RunState.EXECUTING, 15.0)
+    assert loop.sup.state is RunState.SUCCEEDED and loop.sup.replans == 0, loop.sup.message
+    goal = np.asarray(loop.plan.steps[-1].pose, float)
+    assert np.hypot(*(loop.plant.pose[:2] - goal[:2])) < 0.005
+
+
+def test_bad_goal_is_refused_with_a_clear_error():
+    sup = RunSupervisor(BODY, HEIGHT)
+    with pytest.raises(ValueError, match="goal must be 3 finite numbers"):
+        sup.set_goal((0.1, np.nan, 0.0), 0.0)
+    assert sup.state is RunState.IDLE
+
+
+def test_a_plan_that_ends_off_the_goal_is_replanned_not_reported_as_success():
+    cfg = SupervisorConfig(goal_tolerance=(0.01, 0.1))
+    loop = Loop(_plan(), cfg)
+    end = np.asarray(loop.plan.steps[-1].pose, float)
+    loop.sup.set_goal(end + [0.0, 0.03, 0.0], loop.t)  # 3 cm beyond where the plan ends
+    assert loop.tick().request_plan
+    assert loop.answer()
+    out = loop.run_until(lambda o: loop.sup.state is not RunState.EXECUTING, 20.0)
+    assert out.command.phase is Phase.DONE
+    assert loop.sup.state is RunState.PLANNING and loop.sup.replans == 1 and loop.sup.result == ""
+    assert "from the goal" in loop.sup.message and "0.03" in loop.sup.message
+    # the same run with the goal where the plan ends succeeds
+    loop2 = _started(cfg)
+    assert loop2.answer()
+    loop2.run_until(lambda o: loop2.sup.state is not RunState.EXECUTING, 20.0)
+    assert loop2.sup.state is RunState.SUCCEEDED and loop2.sup.result == "success"
+
+
+def test_a_stale_rod_pose_stops_the_pusher():
+    loop = _started()
+    assert loop.answer()
+    out = loop.tick()
+    assert np.linalg.norm(out.velocity) > 0.01
+    frames = [Frame(f.stamp, tuple(f.pose)) for f in loop.plant.frames()]
+    out = loop.sup.tick(loop.t, loop.plant.rod_position(), frames, {}, loop.t, rod_stamp=loop.t - 0.6)
+    assert np.all(out.velocity == 0.0) and "rod pose not measured" in loop.sup.message
+    out = loop.sup.tick(loop.t, loop.plant.rod_position(), [], {}, loop.t, rod_stamp=loop.t)
+    assert np.linalg.norm(out.velocity) > 0.01
+
+
+def test_free_motion_that_does_not_move_the_rod_fails_and_replans():
+    """An unreachable waypoint or a rod resting on a body must not hang the run (nor push on forever)."""
+    loop = _started(SupervisorConfig(stuck_time_s=1.0))
+    assert loop.answer()
+    rod = loop.plant.rod_position()  # the arm does not follow: the rod stays here
+    outs = []
+    while loop.t < 3.0:
+        frames = [Frame(f.stamp, tuple(f.pose)) for f in loop.plant.frames()]
+        outs.append(loop.sup.tick(loop.t, rod, frames, {}, loop.t))
+        loop.plant.step(np.zeros(3), DT)
+        loop.t += DT
+        if loop.sup.state is not RunState.EXECUTING:
+            break
+    assert all(o.command.phase is Phase.APPROACH and np.linalg.norm(o.velocity) > 0.05 for o in outs[:-1])
+    assert loop.t == pytest.approx(1.0 + 2 * DT, abs=2 * DT)
+    assert np.all(outs[-1].velocity == 0.0) and loop.sup.state is RunState.PLANNING and loop.sup.replans == 1
+    assert "rod blocked in approach" in loop.sup.message
