@@ -104,6 +104,7 @@ class SimNode(Node):
         self._pending_v = None  # newest command not yet applied
         self._n_commands = 0
         self._allowed = 0.0  # lockstep: sim time the commands allow
+        self._last_clock = -1.0  # sim time of the last /clock message
         self._last_cmd_wall = time.monotonic()
         self._reset_events: list[threading.Event] = []
         self._publish_camera_pose()
@@ -181,6 +182,10 @@ class SimNode(Node):
             if p["lockstep"] and n_cmd > 0 and w.time + 0.5 * w.dt >= allowed:
                 wait = float(p["lockstep_wait"])
                 if wait <= 0 or idle < wait:
+                    if self._last_clock < w.time and periods["clock"] is not None:
+                        # let sim-time timers (the controller's) see the time lockstep waits at
+                        self._publish_clock(w.time)
+                        due["clock"] = w.time + periods["clock"] - 1e-9
                     time.sleep(0.0005)
                     wall0, sim0 = time.monotonic(), w.time
                     continue
@@ -201,6 +206,7 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------ publishing
     def _publish_clock(self, t: float) -> None:
+        self._last_clock = t
         self.pub_clock.publish(Clock(clock=ns_to_time(_ns(t))))
 
     def _publish_camera(self, t: float) -> None:
