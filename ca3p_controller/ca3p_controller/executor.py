@@ -1,12 +1,15 @@
 """Execution of a whole plan: a pure state machine the controller node drives with ``tick``.
 
 Phases (:class:`Phase`): ``approach`` (free motion of the rod to a pre-contact point ``standoff`` short of
-the first contact, lifted over the bodies unless it is already close), ``contact`` (slow motion along the
-face's inward normal until the rod touches), ``push`` (MPC tracking of the face segment's re-timed
-nominal), ``switch`` (retreat, lift above the bodies, move over the next face's pre-contact point, lower;
-then ``contact`` and ``push`` again), ``retreat`` (final retreat and lift), ``done``; ``failed`` with an
-explicit :class:`Failure` and ``replan_needed``. Speeds: ``free_speed`` in free motion,
-``approach_speed`` while closing in, ``contact_speed_limit`` while pushing.
+the first contact, lifted over the bodies unless it is low, close and the straight path keeps the rod clear of
+the target footprint), ``contact`` (slow motion along the face's inward normal until the rod touches),
+``push`` (MPC tracking of the face segment's re-timed nominal; after its duration the MPC holds the end state
+until the target is within ``end_tolerance`` / ``end_angle_tolerance``, at most ``settle_time``, else
+``tracking_error``), ``switch`` (a short diagonal retreat up and back, lift above the bodies, move over the
+next face's pre-contact point, lower; then ``contact`` and ``push`` again), ``retreat`` (final retreat and
+lift), ``done``; ``failed`` with an explicit :class:`Failure` and ``replan_needed``. A rod that does not
+move while commanded (free motion and the slow approach) fails with ``blocked`` after ``stuck_time``.
+Speeds: ``free_speed`` in free motion, ``approach_speed`` while closing in, ``contact_speed_limit`` while pushing.
 
 World frame, SI; rod commands are the rod tip's velocity (x, y, z) in ``world``. No ROS in here.
 """
@@ -18,9 +21,9 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from ca3p_msgs_py.geometry import wrap_angle
+from ca3p_msgs_py.geometry import transform, wrap_angle
 from ca3p_msgs_py.plan import Plan
-from ca3p_planner.mechanics import PushedBody
+from ca3p_planner.mechanics import ROD_RADIUS, PushedBody
 
 from .estimator import StateEstimator
 from .mpc import FamilyMPC, MPCConfig, rod_velocity_world
@@ -43,6 +46,7 @@ class Failure(enum.StrEnum):
     OBSTACLE_DEVIATION = "obstacle_deviation"  # an obstacle far from where the plan predicted it
     NO_CONTACT = "no_contact"  # the slow approach travelled its limit without touching
     STALE_PERCEPTION = "stale_perception"  # no camera frame for too long
+    BLOCKED = "blocked"  # free motion (or the slow approach) commanded but the rod does not move
 
 
 class PlanRejected(ValueError):
@@ -62,11 +66,15 @@ class ExecutorConfig:
     control_period: float = 0.04  #: s (25 Hz)
     standoff: float = 0.004  #: m short of the contact where free motion ends
     direct_radius: float = 0.03  #: m; a low rod this close to the pre-contact point goes straight there
+    direct_margin: float = 0.002  #: m beyond the rod radius the straight shortcut keeps from the target footprint
     touch_gap: float = 0.001  #: m; estimated gap at or below which the rod touches
     contact_travel: float = 0.012  #: m; slow approach longer than this without touching fails
     push_height: float = 0.02  #: m, rod tip height while pushing
     clearance: float = 0.03  #: m above the tallest body while moving over them
-    retreat_distance: float = 0.02  #: m along the face normal
+    retreat_distance: float = 0.005  #: m back along the face normal while lifting off a face (diagonal)
+    retreat_lift: float = 0.01  #: m above the object height where the diagonal retreat ends (then straight up)
+    stuck_time: float = 2.0  #: s; commanded free motion that moves the rod less than ``stuck_distance`` fails
+    stuck_distance: float = 0.002  #: m
     press_speed: float = 0.001  #: m/s, least rod speed into the face while the nominal pushes
     press_slope: float = 0.07  #: extra speed into the face per m/s along it (covers a 4 deg angle error)
     waypoint_tol: float = 5e-4  #: m
@@ -77,8 +85,11 @@ class ExecutorConfig:
     contact_loss_time: float = 0.3  #: s
     max_obstacle_deviation: float = 0.03  #: m
     stale_time: float = 0.5  #: s without a camera frame while pushing
-    settle_time: float = 0.5  #: s after a segment's nominal end before moving on anyway
-    end_tolerance: float = 0.002  #: m to the segment's end that ends a segment early (after its duration)
+    settle_time: float = 3.0  #: s after a segment's nominal end tracking its end state (MPC) at most
+    end_tolerance: float = 0.002  #: m to the segment's end that ends a segment (after its duration)
+    end_angle_tolerance: float = 0.015  #: rad to the segment's end that ends a segment (with ``end_tolerance``)
+    end_fail_position: float = 0.005  #: m; farther than this from the end after the settle time fails
+    end_fail_angle: float = 0.05  #: rad; likewise
     start_position_tolerance: float = 0.02  #: m, plan start vs current target pose
     start_angle_tolerance: float = 0.3  #: rad
     mpc: MPCConfig = field(default_factory=MPCConfig)
@@ -138,6 +149,37 @@ def check_plan(plan: Plan, expected_plan_id: int | None, target_pose, cfg: Execu
                            f"{cfg.start_angle_tolerance} rad)")
 
 
+def segment_polygon_distance(a, b, poly) -> float:
+    """Least distance (m) between segment ``a``-``b`` (2,) and convex CCW polygon ``poly`` (N, 2); 0 if they meet."""
+    a, b, v = np.asarray(a, float), np.asarray(b, float), np.asarray(poly, float)
+    w = np.roll(v, -1, axis=0)
+    e = w - v
+
+    def inside(p):
+        return bool(np.all(e[:, 0] * (p[1] - v[:, 1]) - e[:, 1] * (p[0] - v[:, 0]) >= 0.0))
+
+    def point_seg(p, q0, q1):  # distance of points p (K, 2) to segments q0-q1 (K, 2)
+        d = q1 - q0
+        t = np.clip(np.einsum("ij,ij->i", p - q0, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-18), 0.0, 1.0)
+        return np.linalg.norm(p - (q0 + t[:, None] * d), axis=1)
+
+    if inside(a) or inside(b):
+        return 0.0
+    ab = b - a
+    den = ab[0] * e[:, 1] - ab[1] * e[:, 0]
+    r = v - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta = (r[:, 0] * e[:, 1] - r[:, 1] * e[:, 0]) / den
+        te = (r[:, 0] * ab[1] - r[:, 1] * ab[0]) / den
+    if np.any((np.abs(den) > 1e-18) & (ta >= 0) & (ta <= 1) & (te >= 0) & (te <= 1)):
+        return 0.0
+    n = len(v)
+    d1 = point_seg(np.repeat(a[None], n, 0), v, w).min()
+    d2 = point_seg(np.repeat(b[None], n, 0), v, w).min()
+    d3 = point_seg(v, np.repeat(a[None], n, 0), np.repeat(b[None], n, 0)).min()
+    return float(min(d1, d2, d3))
+
+
 class PlanExecutor:
     """Executes one plan. ``start`` once, then ``tick`` at the control rate until done or failed."""
 
@@ -159,6 +201,7 @@ class PlanExecutor:
         self._contact_start: np.ndarray | None = None
         self._start_err = (0.0, 0.0)
         self._started = False
+        self._progress: tuple | None = None  # (phase, sim s, rod, commanded travel m) of the last progress
 
     # -- set-up ---------------------------------------------------------------------------------
     def start(self, t: float, target_pose, rod) -> None:
@@ -185,20 +228,33 @@ class PlanExecutor:
         pre = np.array([*(contact_rod - cfg.standoff * n_w), cfg.push_height])
         wps = []
         low = rod[2] < self.object_height
-        if switch or not (low and np.linalg.norm(rod[:2] - pre[:2]) <= cfg.direct_radius):
+        direct = (low and np.linalg.norm(rod[:2] - pre[:2]) <= cfg.direct_radius
+                  and self._clear_of_target(rod[:2], pre[:2], pose))
+        if switch or not direct:
             wps.append((np.array([rod[0], rod[1], self.safe_height]), cfg.free_speed))
             wps.append((np.array([pre[0], pre[1], self.safe_height]), cfg.free_speed))
         wps.append((pre, cfg.free_speed))
         self._wps = wps
         self.estimator.set_face(None)
 
+    def _clear_of_target(self, a, b, pose) -> bool:
+        """True when the rod (disc) moving straight from ``a`` to ``b`` (world xy, m) keeps ``direct_margin``
+        clear of the target footprint at scene body-frame ``pose``."""
+        poly = transform(self.body.vertices, self.body.centroid_pose(pose))
+        return segment_polygon_distance(a, b, poly) >= ROD_RADIUS + self.cfg.direct_margin
+
     def _retreat_waypoints(self, rod, pose, face: int):
+        """Off a face: one diagonal waypoint ``retreat_distance`` back along the face normal and up to
+        ``retreat_lift`` above the object, then straight up to the safe height (no long low retreat that
+        could drive the rod into a body behind it)."""
         cfg = self.cfg
         n = self.body.faces[face].normal_in
         c, sn = np.cos(pose[2]), np.sin(pose[2])
         n_w = np.array([c * n[0] - sn * n[1], sn * n[0] + c * n[1]])
-        back = np.array([*(rod[:2] - cfg.retreat_distance * n_w), rod[2]])
-        self._wps = [(back, cfg.free_speed), (np.array([back[0], back[1], self.safe_height]), cfg.free_speed)]
+        back_xy = rod[:2] - cfg.retreat_distance * n_w
+        z1 = max(float(rod[2]), min(self.safe_height, self.object_height + cfg.retreat_lift))
+        self._wps = [(np.array([*back_xy, z1]), cfg.free_speed),
+                     (np.array([*back_xy, max(z1, self.safe_height)]), cfg.free_speed)]
         self.estimator.set_face(None)
 
     def _follow(self, rod) -> np.ndarray | None:
@@ -241,10 +297,26 @@ class PlanExecutor:
             if v is None:
                 self.phase, v = Phase.DONE, np.zeros(3)
             cmd.velocity = v
+        if self.phase in (Phase.APPROACH, Phase.SWITCH, Phase.CONTACT, Phase.RETREAT):
+            self._check_progress(float(t), rod, cmd)
         cmd.phase, cmd.segment = self.phase, self.segment
         cmd.compute_time = time.perf_counter() - t0
         cmd.missed_deadline = cmd.compute_time > self.cfg.control_period
         return cmd
+
+    def _check_progress(self, t: float, rod, cmd: Command) -> None:
+        """Fail with :attr:`Failure.BLOCKED` when the rod, commanded to move, stays within ``stuck_distance``
+        of where it was ``stuck_time`` ago in this phase (a body in the way, an unreachable waypoint)."""
+        cfg = self.cfg
+        p = self._progress
+        if p is None or p[0] is not self.phase or float(np.linalg.norm(rod - p[2])) > cfg.stuck_distance:
+            self._progress = (self.phase, t, rod.copy(), 0.0)
+            return
+        travel = p[3] + float(np.linalg.norm(cmd.velocity)) * cfg.control_period
+        self._progress = (p[0], p[1], p[2], travel)
+        if t - p[1] >= cfg.stuck_time and travel > 2.0 * cfg.stuck_distance:
+            self._fail(cmd, Failure.BLOCKED, f"rod blocked in {p[0]}: moved less than {cfg.stuck_distance * 1e3:.0f} "
+                       f"mm in {t - p[1]:.2f} s while commanded {travel * 1e3:.0f} mm")
 
     def _fail(self, cmd: Command, failure: Failure, message: str):
         self.phase, self.failure = Phase.FAILED, failure
@@ -303,9 +375,15 @@ class PlanExecutor:
                 dev = float(np.hypot(*(np.asarray(pose, float)[:2] - predicted[name][:2])))
                 if dev > cfg.max_obstacle_deviation:
                     return self._fail(cmd, Failure.OBSTACLE_DEVIATION, f"obstacle {name!r} {dev:.3f} m from the plan")
-        if tau >= seg.duration and (float(np.hypot(*(x[:2] - seg.end[:2]))) <= cfg.end_tolerance
-                                    or tau >= seg.duration + cfg.settle_time):
-            return self._end_segment(rod, est, cmd)
+        if tau >= seg.duration:  # settle: the reference holds the end state until the target is there
+            de, ea = float(np.hypot(*(x[:2] - seg.end[:2]))), abs(float(wrap_angle(x[2] - seg.end[2])))
+            if de <= cfg.end_tolerance and ea <= cfg.end_angle_tolerance:
+                return self._end_segment(rod, est, cmd)
+            if tau >= seg.duration + cfg.settle_time:
+                if de > cfg.end_fail_position or ea > cfg.end_fail_angle:
+                    return self._fail(cmd, Failure.TRACKING_ERROR, f"segment {seg.index} ended {de * 1e3:.1f} mm / "
+                                      f"{ea:.3f} rad from its end after {cfg.settle_time} s of settling")
+                return self._end_segment(rod, est, cmd)
         mc = self.mpc.cfg
         xs, us, modes = seg.sample(tau, mc.dt, mc.horizon)
         res = self.mpc.solve(x, xs, us, seg.face, modes)

@@ -184,3 +184,139 @@ def test_plant_separates_when_the_rod_pulls_away_and_loses_contact_past_a_corner
     assert plant.face == 2
     plant.step([0.01, 0.3, 0.0], 0.5)  # mostly along the face: slides off its corner
     assert plant.face is None and plant.corner_losses == 1
+
+
+# -- closed-loop fixes: short lifted retreat, blocked rod, settling on the segment end, safe shortcut -------------
+
+
+def test_face_switch_retreat_stays_near_the_face_while_low():
+    """The retreat lifts while backing off: until it first rises above the object height the rod stays within
+    6 mm of where it left the face (a 20 mm low retreat drove the rod into a fixed body behind it)."""
+    ex, plant = _setup(two_face_plan(BODY))
+    left, low_dist, risen = [], [], []
+
+    def watch(t, ex):
+        if ex.phase is Phase.SWITCH and not risen:
+            if not left:
+                left.append(plant.rod_position().copy())
+            if plant.rod[2] < HEIGHT:
+                low_dist.append(float(np.hypot(*(plant.rod[:2] - left[0][:2]))))
+            else:
+                risen.append(t)
+        return {}
+    cmd, _ = _drive(ex, plant, 20.0, watch)
+    assert cmd.phase is Phase.DONE and cmd.segment == 1, cmd
+    assert left and risen and len(low_dist) >= 2  # the switch happened, began low and lifted
+    assert max(low_dist) <= 0.006, max(low_dist)
+
+
+def test_blocked_rod_fails_with_blocked_instead_of_hanging():
+    plan = straight_plan(BODY, 0.1)
+    p0 = np.array(plan.steps[0].pose)
+    rod = np.array([0.0, 0.25, 0.02])  # far from the face: the approach lifts and moves
+    ex = _executor(plan)
+    ex.start(0.0, p0, rod)
+    t, cmd = 0.0, None
+    while t < 10.0:
+        cmd = ex.tick(t, Measurement(rod=rod))  # the rod never moves (held by a fixed body)
+        if cmd.phase is Phase.FAILED:
+            break
+        assert np.linalg.norm(cmd.velocity) > 0.05  # commanded to move all along
+        t += ex.cfg.control_period
+    assert cmd.phase is Phase.FAILED and cmd.failure is Failure.BLOCKED and cmd.replan_needed
+    assert ex.cfg.stuck_time - 1e-9 <= cmd.t <= ex.cfg.stuck_time + 0.1
+    assert np.all(cmd.velocity == 0.0) and "approach" in cmd.message
+
+
+def test_rod_stuck_in_the_final_retreat_fails_with_blocked():
+    """A whole plan runs without a false BLOCKED; a rod frozen once retreating fails after ``stuck_time``."""
+    ex, plant = _setup(straight_plan(BODY, 0.1))
+    t, cmd, stuck = 0.0, None, []
+    while t < 20.0:
+        cmd = ex.tick(t, Measurement(rod=plant.rod_position(), frames=plant.frames()))
+        if cmd.phase in (Phase.DONE, Phase.FAILED):
+            break
+        if ex.phase is Phase.RETREAT and not stuck:
+            stuck.append(t)
+        plant.step(np.zeros(3) if stuck else cmd.velocity, ex.cfg.control_period)  # frozen: against something
+        t += ex.cfg.control_period
+    assert stuck, "never reached the retreat"
+    assert cmd.failure is Failure.BLOCKED and cmd.replan_needed and "retreat" in cmd.message, cmd
+    assert cmd.t - stuck[0] == pytest.approx(ex.cfg.stuck_time, abs=0.1)
+
+
+def test_target_held_off_its_segment_end_fails_with_tracking_error_not_done():
+    """After the nominal ends, the executor tracks the end state; a target (and rod) held ~10 mm short of it
+    fails after the settle time (the old executor moved on after 0.5 s and reported done from the wrong pose)."""
+    ex, plant = _setup(straight_plan(BODY, 0.1))
+    seg = ex.segments[0]
+    t, cmd, held = 0.0, None, []
+    while t < 30.0:
+        cmd = ex.tick(t, Measurement(rod=plant.rod_position(), frames=plant.frames()))
+        if cmd.phase in (Phase.DONE, Phase.FAILED):
+            break
+        if ex.phase is Phase.PUSH and t - ex._t_seg >= seg.duration - 0.2 and not held:
+            held.append(plant.x.copy())
+        plant.step(np.zeros(3) if held else cmd.velocity, ex.cfg.control_period)  # held: nothing moves
+        t += ex.cfg.control_period
+    assert held and np.hypot(*(held[0][:2] - seg.end[:2])) > 0.006
+    assert cmd.phase is Phase.FAILED and cmd.failure is Failure.TRACKING_ERROR and cmd.replan_needed, cmd
+    assert "settling" in cmd.message
+    assert cmd.t - ex._t_seg >= seg.duration + ex.cfg.settle_time - 1e-9
+
+
+def test_target_short_of_its_end_is_pushed_there_before_the_segment_ends():
+    """A target 4 mm short of the end at the nominal's end is pushed on until within the end tolerances."""
+    ex, plant = _setup(straight_plan(BODY, 0.1))
+    seg = ex.segments[0]
+    kicked, ended = [], []
+
+    def setback(t, ex):
+        if ex.phase is Phase.PUSH and t - ex._t_seg >= seg.duration - 0.1 and not kicked:
+            plant.x[0] -= 0.004
+            plant.rod[0] -= 0.004  # the rod stays at the face
+            kicked.append(t)
+        if ex.phase is Phase.RETREAT and not ended:
+            ended.append(plant.x.copy())
+        return {}
+    cmd, _ = _drive(ex, plant, 30.0, setback)
+    assert kicked and ended and cmd.phase is Phase.DONE, cmd
+    assert np.hypot(*(ended[0][:2] - seg.end[:2])) < 0.003
+
+
+def test_segment_polygon_distance():
+    sq = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    from ca3p_controller.executor import segment_polygon_distance as d
+    assert d([2, 0.5], [3, 0.5], sq) == pytest.approx(1.0)
+    assert d([-1, 0.5], [2, 0.5], sq) == 0.0  # crosses
+    assert d([0.5, 0.5], [3, 3], sq) == 0.0  # starts inside
+    assert d([-0.5, 0.4], [0.5, 1.4], sq) == 0.0  # cuts the corner (0, 1)
+    assert d([-1, 0.5], [0.5, 2], sq) == pytest.approx(0.5 / np.sqrt(2), rel=1e-9)  # passes the corner outside
+    assert d([-1, 1.5], [0.5, 3], sq) == pytest.approx(1.5 / np.sqrt(2), rel=1e-9)
+    assert d([2, -1], [2, 2], sq) == pytest.approx(1.0)
+
+
+def test_approach_shortcut_that_would_clip_the_corner_lifts_instead():
+    from ca3p_controller.retime import plan_from_inputs
+    pose = np.array([0.1, 0.25, 0.0])
+    plan = plan_from_inputs(BODY, pose, 3, -0.025, np.tile([0.05, 0.0, 0.0], (20, 1)))  # face 3 near its corner
+    ex = _executor(plan)
+    pre = np.array([0.075, 0.1785])  # pre-contact point: 4 mm off face 3 (y = 0.19) at s = -0.025
+    rod = np.array([0.0545, 0.198, 0.02])  # low, 10 mm left of face 2, 28 mm from pre: the old shortcut
+    assert np.linalg.norm(rod[:2] - pre) < ex.cfg.direct_radius
+    ex.start(0.0, pose, rod)
+    np.testing.assert_allclose(ex._wps[-1][0][:2], pre, atol=1e-9)
+    assert len(ex._wps) == 3 and ex._wps[0][0][2] == pytest.approx(ex.safe_height)  # lifts first
+    # driven in the bench plant, the rod never touches the target before the slow approach
+    plant = BenchPlant(BODY, pose, rod, PlantConfig(seed=4))
+    t = 0.0
+    while ex.phase is Phase.APPROACH and t < 10.0:
+        cmd = ex.tick(t, Measurement(rod=plant.rod_position(), frames=plant.frames()))
+        plant.step(cmd.velocity, ex.cfg.control_period)
+        assert plant.face is None and plant.contact_losses == 0
+        t += ex.cfg.control_period
+    assert ex.phase is Phase.CONTACT
+    # the same rod 10 mm lower in y (below the face-3 line): the straight path is clear, the shortcut stays
+    ex2 = _executor(plan)
+    ex2.start(0.0, pose, np.array([0.0545, 0.17, 0.02]))
+    assert len(ex2._wps) == 1

@@ -222,7 +222,9 @@ def test_a_plan_that_ends_off_the_goal_is_replanned_not_reported_as_success():
     out = loop.run_until(lambda o: loop.sup.state is not RunState.EXECUTING, 20.0)
     assert out.command.phase is Phase.DONE
     assert loop.sup.state is RunState.PLANNING and loop.sup.replans == 1 and loop.sup.result == ""
-    assert "from the goal" in loop.sup.message and "0.03" in loop.sup.message
+    assert "from the goal" in loop.sup.message
+    # the executor ends a segment within its end tolerance (2 mm): the target is about 3 cm from the goal
+    assert float(loop.sup.message.split("target is ")[1].split(" m")[0]) == pytest.approx(0.03, abs=0.003)
     # the same run with the goal where the plan ends succeeds
     loop2 = _started(cfg)
     assert loop2.answer()
