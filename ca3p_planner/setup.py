@@ -25,6 +25,12 @@ setup(
     entry_points={
         "console_scripts": [
             "ca3p-validate = ca3p_planner.validator:main",
+            "planner_node = ca3p_planner.node:main",
+            "ca3p-planner-node = ca3p_planner.node:main",
+            "ca3p-plan = ca3p_planner.cli_plan:main",
+            "ca3p-bench = ca3p_planner.bench:main",
+            "ca3p_plan = ca3p_planner.cli_plan:main",
+            "ca3p_bench = ca3p_planner.bench:main",
 
         ],
     },

@@ -1,0 +1,90 @@
+"""``ca3p-plan``: plan one retrieval on a scene and write the plan as JSON (and a PNG).
+
+Exit status: 0 plan written, 1 no plan within the caps (timeout / no path), 2 bad input (unknown scene,
+a scene that breaks the format, a start or goal that is NaN, outside the workspace or in an obstacle).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ca3p_msgs_py.errors import PlanningError, SceneError
+from ca3p_msgs_py.plan import PLAN_FORMAT
+from ca3p_msgs_py.scene_io import load_scene, shipped_scene_names
+
+from .planner import plan
+from .problem import PLANNERS, PlannerOptions
+
+EPILOG = f"""\
+output (--out): a {PLAN_FORMAT} JSON file (schema: ca3p_msgs_py.plan.PLAN_JSON_SCHEMA):
+  {{"format": "{PLAN_FORMAT}", "scene": NAME, "planner": "ca3p"|"ca3p-s"|"rrtc", "plan_id": NS,
+   "seed": S, "step_time": 0.05, "stats": {{planning_time_s, nodes, path_length_m, face_switches,
+   obstacles_moved, max_obstacle_displacement_m, final_position_error_m, final_angle_error_rad, ...}},
+   "steps": [{{"t": s, "pose": [x, y, theta], "face": i, "contact_offset": m, "rod": [x, y],
+              "f_n": m/s, "f_t": m/s, "slide_rate": m/s, "face_switch": bool,
+              "obstacles": {{NAME: [x, y, theta], ...}}}}, ...]}}
+  Step k holds the pose at k and the input applied from k to k+1; the last step has zero inputs.
+  Units SI, poses in the world (table) frame; obstacles = every movable obstacle's predicted pose.
+stdout: one JSON line {{"ok", "code", "planning_time_s", "nodes", "path_length_m", ...}}.
+exit status: 0 plan written; 1 no plan within the caps; 2 bad input (message on stderr).
+shipped scenes: {", ".join(shipped_scene_names())}
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="ca3p-plan", description=__doc__.splitlines()[0], epilog=EPILOG,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--scene", required=True, help="shipped scene name (e.g. paper_scene4) or a ca3p-scene/1 JSON file")
+    p.add_argument("--planner", choices=PLANNERS, default="ca3p",
+                   help="ca3p (two-way interaction model), ca3p-s (one-way), rrtc (Dubins RRT, never pushes)")
+    p.add_argument("--seed", type=int, default=None, help="random seed (same seed and caps give the same plan)")
+    p.add_argument("--time-limit", type=float, default=50.0, help="wall-clock limit in seconds (default 50)")
+    p.add_argument("--max-nodes", type=int, default=1500, help="tree node cap (default 1500)")
+    p.add_argument("--start", type=float, nargs=3, metavar=("X", "Y", "THETA"),
+                   help="target start pose in world (m, m, rad); default: the scene's target pose")
+    p.add_argument("--goal", type=float, nargs=3, metavar=("X", "Y", "THETA"),
+                   help="goal pose in world (m, m, rad); default: the scene's goal")
+    p.add_argument("--out", required=True, type=Path, help="where to write the plan JSON")
+    p.add_argument("--png", type=Path, default=None, help="also draw the plan into this PNG")
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        options = PlannerOptions(time_limit=args.time_limit, max_nodes=args.max_nodes, seed=args.seed)
+    except ValueError as exc:
+        print(f"ca3p-plan: {exc}", file=sys.stderr)
+        return 2
+    try:
+        scene = load_scene(args.scene)
+        result = plan(scene, args.planner, options, start=args.start, goal=args.goal)
+    except SceneError as exc:
+        print(f"ca3p-plan: invalid scene: {exc}", file=sys.stderr)
+        return 2
+    except PlanningError as exc:
+        print(f"ca3p-plan: {exc.code.value}: {exc.message}", file=sys.stderr)
+        return 2
+    summary = {"ok": result.ok, "code": result.code.value,
+               **{k: v for k, v in result.stats.items() if not isinstance(v, dict)}}
+    if not result.ok:
+        print(json.dumps(summary))
+        print(f"ca3p-plan: no plan ({result.code.value}) after {result.stats.get('nodes')} nodes, "
+              f"{result.stats.get('planning_time_s', 0):.1f} s", file=sys.stderr)
+        return 1
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(result.plan.to_json())
+    if args.png:
+        from .plan_plot import save_plan_png
+
+        args.png.parent.mkdir(parents=True, exist_ok=True)
+        save_plan_png(result.plan, scene, args.png)
+    print(json.dumps(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,124 @@
+"""Cheap geometric checks of candidate paths before they are simulated.
+
+A :class:`PathChecker` tests sampled target poses ``(N, 3)`` (world, scene body frame) against the
+workspace bounds (target footprint and rod disc) and against obstacle footprints with the batched
+separating-axis test of :mod:`ca3p_planner.collision`. It only filters candidates: every step of a
+plan still goes through the interaction model.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from ca3p_msgs_py.scene import FIXED, Scene
+
+from .collision import disc_polygon_distance, pad_polygons, sat_penetration, transform_many
+from .mechanics import ROD_RADIUS, PushedBody
+
+#: Intermediate configurations checked per step (as the validator does).
+SWEEP_SAMPLES = 8
+#: Overlap tolerated between the target or the rod and a fixed obstacle, and between the rod and any (m).
+FIXED_TOLERANCE = 1e-4
+#: Overlap tolerated between two bodies (m).
+OVERLAP_TOLERANCE = 1e-3
+
+
+class PathChecker:
+    """Geometric clearance of target poses in ``scene`` (movable obstacles at given poses)."""
+
+    def __init__(self, scene: Scene, body: PushedBody):
+        self.scene, self.body = scene, body
+        self.target_vertices = np.asarray(scene.target.shape.vertices, float)
+        fixed = [b.polygon() for b in scene.obstacles if b.kind == FIXED]
+        self.fixed = pad_polygons(fixed) if fixed else np.zeros((0, 3, 2))
+        obstacles = scene.obstacles
+        self.vertices = pad_polygons([b.shape.vertices for b in obstacles]) if obstacles else np.zeros((0, 3, 2))
+        self.x, self.y = scene.workspace_x, scene.workspace_y
+        self.is_fixed = np.array([b.kind == FIXED for b in obstacles], bool)
+        m = len(obstacles)
+        iu = np.triu_indices(m, 1)
+        keep = ~(self.is_fixed[iu[0]] & self.is_fixed[iu[1]])
+        self.pairs = (iu[0][keep], iu[1][keep])
+        # bounding radii about the body frame origins (m), for a broad phase
+        self.target_radius = float(np.max(np.hypot(*self.target_vertices.T)))
+        self.radii = np.array([np.max(np.hypot(*np.asarray(b.shape.vertices, float).T)) for b in obstacles])
+
+    def sweep_ok(self, pose0, pose1, obstacles0, obstacles1, face: int, s0: float, s1: float,
+                 samples: int = SWEEP_SAMPLES) -> bool:
+        """The step's motion, interpolated at ``samples`` intermediate configurations (poses linearly,
+        angles along the shorter arc, the contact offset from ``s0`` to ``s1``), keeps the target and the
+        rod in the workspace, the rod out of every obstacle and the target out of the fixed ones (1e-4 m),
+        and every pair of bodies within 1e-3 m of overlap."""
+        a = (np.arange(1, samples + 1) / (samples + 1))[:, None]
+        p0, p1 = np.asarray(pose0, float), np.asarray(pose1, float)
+        d = p1 - p0
+        d[2] = (d[2] + np.pi) % (2 * np.pi) - np.pi
+        poses = p0 + a * d
+        o0, o1 = np.asarray(obstacles0, float).reshape(-1, 3), np.asarray(obstacles1, float).reshape(-1, 3)
+        do = o1 - o0
+        do[:, 2] = (do[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        obs = o0[None] + a[:, :, None] * do[None]  # (S, M, 3)
+        rods = self.body.rod_position(poses, face, s0 + a[:, 0] * (s1 - s0))
+        if not self.valid_mask(poses, rods, fixed=False).all():
+            return False
+        if not len(self.vertices):
+            return True
+        moved = np.any(np.abs(do) > 1e-12)
+        reach = self.target_radius + 2.5 * ROD_RADIUS + float(np.hypot(d[0], d[1])) + 0.005
+        far = np.hypot(*(o0[:, :2] - p0[:2]).T) > reach + self.radii
+        if not moved and far.all():
+            return True  # broad phase: nothing within reach of the target and the rod
+        poly = transform_many(self.target_vertices, poses)  # (S, K, 2)
+        opoly = transform_many(self.vertices, obs)  # (S, M, K, 2)
+        depth, _ = sat_penetration(poly[:, None], opoly)  # (S, M)
+        if np.any(depth[:, self.is_fixed] > FIXED_TOLERANCE) or np.any(depth[:, ~self.is_fixed] > OVERLAP_TOLERANCE):
+            return False
+        if np.any(disc_polygon_distance(rods[:, None, :], ROD_RADIUS, opoly) < -FIXED_TOLERANCE):
+            return False
+        i, j = self.pairs
+        if len(i):
+            dd, _ = sat_penetration(opoly[:, i], opoly[:, j])
+            if np.any(dd > OVERLAP_TOLERANCE):
+                return False
+        return True
+
+    def valid_mask(self, poses, rods, fixed: bool = True) -> np.ndarray:
+        """Per pose ``(..., 3)`` with rod axis ``rods (..., 2)``: footprint and rod in the workspace and
+        (``fixed``) clear of the fixed obstacles (touching allowed). Boolean ``(...)``."""
+        poses = np.asarray(poses, float)
+        shape = poses.shape[:-1]
+        poses = poses.reshape(-1, 3)
+        rods = np.asarray(rods, float).reshape(-1, 2)
+        poly = transform_many(self.target_vertices, poses)
+        ok = ((poly[..., 0] >= self.x[0]) & (poly[..., 0] <= self.x[1])
+              & (poly[..., 1] >= self.y[0]) & (poly[..., 1] <= self.y[1])).all(-1)
+        ok &= ((rods[:, 0] >= self.x[0] + ROD_RADIUS) & (rods[:, 0] <= self.x[1] - ROD_RADIUS)
+               & (rods[:, 1] >= self.y[0] + ROD_RADIUS) & (rods[:, 1] <= self.y[1] - ROD_RADIUS))
+        if fixed and len(self.fixed):
+            depth, _ = sat_penetration(poly[:, None], self.fixed[None])
+            ok &= (depth <= 1e-4).all(-1)
+            ok &= (disc_polygon_distance(rods[:, None, :], ROD_RADIUS, self.fixed[None]) >= -1e-4).all(-1)
+        return ok.reshape(shape)
+
+    def clear(self, poses, face: int, obstacle_poses=None, gap: float = 0.0) -> bool:
+        """True when every pose passes :meth:`clear_mask`."""
+        return bool(self.clear_mask(poses, face, obstacle_poses, gap).all())
+
+    def clear_mask(self, poses, face: int, obstacle_poses=None, gap: float = 0.0) -> np.ndarray:
+        """Per pose ``(N, 3)``: the target (and the rod at ``face``'s midpoint) stays in the workspace and
+        keeps more than ``gap`` (m, SAT lower bound) from the fixed obstacles or, when ``obstacle_poses
+        (M, 3)`` (every scene obstacle, file order) is given, from every obstacle. Boolean ``(N,)``."""
+        poses = np.asarray(poses, float).reshape(-1, 3)
+        poly = transform_many(self.target_vertices, poses)  # (N, K, 2)
+        rod = self.body.rod_position(poses, face, 0.0)  # (N, 2)
+        ok = ((poly[..., 0] >= self.x[0] - 1e-9) & (poly[..., 0] <= self.x[1] + 1e-9)
+              & (poly[..., 1] >= self.y[0] - 1e-9) & (poly[..., 1] <= self.y[1] + 1e-9)).all(-1)
+        ok &= ((rod[:, 0] >= self.x[0] + ROD_RADIUS - 1e-9) & (rod[:, 0] <= self.x[1] - ROD_RADIUS + 1e-9)
+               & (rod[:, 1] >= self.y[0] + ROD_RADIUS - 1e-9) & (rod[:, 1] <= self.y[1] - ROD_RADIUS + 1e-9))
+        obstacles = self.fixed
+        if obstacle_poses is not None:
+            obstacles = transform_many(self.vertices, np.asarray(obstacle_poses, float).reshape(-1, 3))
+        if len(obstacles):
+            depth, _ = sat_penetration(poly[:, None], obstacles[None])  # (N, M)
+            ok &= (depth <= -gap).all(-1)
+            ok &= (disc_polygon_distance(rod[:, None, :], ROD_RADIUS, obstacles[None]) > 0.0).all(-1)
+        return ok

@@ -1,0 +1,104 @@
+"""Planning problem definition and planner options (OMPL-style: problem apart from algorithm).
+
+A :class:`PlanningProblem` holds the scene, the target's start and goal poses ``(x, y, theta)``
+in ``world`` (m, m, rad; the target's scene body frame) and the goal tolerance. :func:`make_problem`
+checks a request and raises :class:`ca3p_msgs_py.errors.PlanningError` with a :class:`PlanCode`
+and a message naming what is wrong.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from ca3p_msgs_py.errors import PlanCode, PlanningError
+from ca3p_msgs_py.scene import Scene, Tolerance
+from ca3p_msgs_py.scene_io import target_placement_problem
+
+#: Planner names accepted by :func:`ca3p_planner.planner.plan`.
+PLANNERS = ("ca3p", "ca3p-s", "rrtc")
+
+#: Weights of the distance metric on ``(x, y, theta)``: m, m, m/rad (half the slider diagonal).
+METRIC_WEIGHTS = np.array([1.0, 1.0, 0.0695])
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """Stopping criteria and sampling settings shared by every planner.
+
+    ``time_limit`` wall-clock seconds (counted from the planner's construction), ``max_nodes`` tree
+    size cap, ``goal_bias`` probability of sampling the goal, ``seed`` of the planner's random
+    generator (``None``: fresh entropy). ``goal_extend_steps``: how many greedy steps a goal-biased
+    extension may take towards the goal.
+    """
+
+    time_limit: float = 50.0
+    max_nodes: int = 1500
+    goal_bias: float = 0.1
+    seed: int | None = None
+    goal_extend_steps: int = 60
+
+    def __post_init__(self):
+        for name in ("time_limit", "goal_bias"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"PlannerOptions.{name} must be a finite number >= 0, got {v!r}")
+        if self.goal_bias > 1:
+            raise ValueError(f"PlannerOptions.goal_bias must be <= 1, got {self.goal_bias!r}")
+        if not isinstance(self.max_nodes, int) or self.max_nodes < 1:
+            raise ValueError(f"PlannerOptions.max_nodes must be an integer >= 1, got {self.max_nodes!r}")
+
+
+@dataclass(frozen=True)
+class PlanningProblem:
+    """Scene, start and goal of the target (world, m/rad) and the goal tolerance."""
+
+    scene: Scene
+    start: tuple[float, float, float]
+    goal: tuple[float, float, float]
+    tolerance: Tolerance = field(default=None)  # type: ignore[assignment]
+
+    def goal_reached(self, pose) -> bool:
+        """True when ``pose`` lies within the goal tolerance (angle wrapped)."""
+        return self.tolerance.accepts(pose, self.goal)
+
+
+def _as_pose(value, what: str, code: PlanCode) -> tuple[float, float, float]:
+    try:
+        arr = np.asarray(value, float).reshape(-1)
+    except (TypeError, ValueError):
+        raise PlanningError(code, f"{what} {value!r} is not a numeric [x, y, theta]") from None
+    if arr.shape != (3,):
+        raise PlanningError(code, f"{what} must have 3 values [x, y, theta], got {arr.size}")
+    if not np.all(np.isfinite(arr)):
+        raise PlanningError(code, f"{what} {arr.tolist()} contains NaN or infinity")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+def make_problem(scene: Scene, start=None, goal=None, tolerance: Tolerance | None = None) -> PlanningProblem:
+    """Build and check a planning problem; ``start``/``goal`` default to the scene's target and goal poses.
+
+    Raises :class:`PlanningError` with ``INVALID_START`` (start not finite, target footprint outside the
+    workspace, overlapping any obstacle) or ``INVALID_GOAL`` (goal not finite, outside the workspace, or
+    overlapping a fixed obstacle).
+    """
+    start = _as_pose(scene.target.pose if start is None else start, "start", PlanCode.INVALID_START)
+    goal = _as_pose(scene.goal.pose if goal is None else goal, "goal", PlanCode.INVALID_GOAL)
+    problem = target_placement_problem(scene, start, fixed_only=False)
+    if problem:
+        raise PlanningError(PlanCode.INVALID_START, f"start {problem}")
+    problem = target_placement_problem(scene, goal, fixed_only=True)
+    if problem:
+        raise PlanningError(PlanCode.INVALID_GOAL, f"goal {problem}")
+    tol = tolerance or scene.goal.tolerance
+    if not (tol.position > 0 and tol.angle > 0):
+        raise PlanningError(PlanCode.INVALID_GOAL, f"goal tolerance must be positive, got {tol}")
+    # the planners work on the scene with the target at the start
+    scene = scene.with_poses({scene.target.name: start}).with_goal_pose(goal)
+    return PlanningProblem(scene=scene, start=start, goal=goal, tolerance=tol)
+
+
+def with_seed(options: PlannerOptions, seed: int | None) -> PlannerOptions:
+    """A copy of ``options`` with another seed."""
+    return replace(options, seed=seed)

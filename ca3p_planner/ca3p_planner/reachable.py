@@ -1,0 +1,152 @@
+"""Pushing reachable sets (paper Sec. II-B) and the vectorised nearest-neighbour query.
+
+For a node (pose ``(x, y, theta)`` in world, current face and contact offset ``s``) the one-step
+reachable set of face ``i`` is approximated by the convex cone spanned from the node by the end poses
+of one step (``tau = 0.05 s``) at full normal force ``F_MAX`` with the tangential force at a fixed
+set of friction-cone ratios ``f_t / f_n`` (sticking, ``slide_rate = 0``), plus two sliding inputs
+with the force on the cone edge and the contact sliding towards that edge's side (docs/step_model.md:
+``f_t = mu f_n sign(slide_rate)``). Scaling the force down (``0 <= alpha <= 1``) traces each ray from
+the node, so the set is the union of rays ``node + alpha * delta_k``. On the node's current face the
+contact starts at the node's offset; on every other face at the face midpoint (a face switch).
+
+The metric is weighted Euclidean on ``(x, y, theta)`` with weights :data:`METRIC_WEIGHTS`, the angle
+difference wrapped to ``[-pi, pi)``. The nearest query projects the sample onto every ray of every
+face of every node at once (numpy); only the chosen face is refined with a finer ratio set.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .mechanics import F_MAX, SLIDE_RATE_MAX, STEP_TIME, SUBSTEPS, PushedBody
+from .problem import METRIC_WEIGHTS
+
+#: Friction-cone ratios ``f_t / (mu f_n)`` of the sticking samples of the coarse query.
+COARSE_RATIOS = np.linspace(-1.0, 1.0, 7)
+#: Finer ratios used to refine the chosen face.
+FINE_RATIOS = np.linspace(-1.0, 1.0, 15)
+#: A sample whose nearest ray point needs less than this force scale is already covered: skipped.
+MIN_ALPHA = 0.3
+#: Smallest force scale of an extension (short steps waste nodes).
+MIN_STEP_ALPHA = 0.5
+
+
+@dataclass(frozen=True)
+class Push:
+    """One step's input: face, contact offset at its start ``s0`` (m), ``f_n``, ``f_t`` (m/s), ``slide_rate`` (m/s)."""
+
+    face: int
+    s0: float
+    f_n: float
+    f_t: float
+    slide_rate: float
+
+
+def wrapped_diff(q, p):
+    """``q - p`` over the last axis of ``(..., 3)`` poses with the angle wrapped to [-pi, pi)."""
+    d = np.asarray(q, float) - np.asarray(p, float)
+    d[..., 2] = (d[..., 2] + np.pi) % (2.0 * np.pi) - np.pi
+    return d
+
+
+class ReachableSets:
+    """Reachable-set vertices of nodes and projections onto them for one pushed target body."""
+
+    def __init__(self, body: PushedBody, tau: float = STEP_TIME):
+        self.body = body
+        self.tau = float(tau)
+        self.mu = body.mu
+        self.n_faces = body.n_faces
+        # samples: (ratio of mu, slide sign); sticking ones first, then the two sliding ones
+        ratios = list(COARSE_RATIOS) + [1.0, -1.0]
+        slides = [0.0] * len(COARSE_RATIOS) + [1.0, -1.0]
+        self.sample_ratio = np.array(ratios)
+        self.sample_slide = np.array(slides)
+        self.n_samples = len(ratios)
+        self.w2 = METRIC_WEIGHTS**2
+        self._faces = np.arange(self.n_faces)
+        self._limit = np.array([body.offset_limit(f) for f in range(self.n_faces)])
+
+    # -- per node --------------------------------------------------------------------------------
+    def start_offsets(self, face: int, s: float) -> np.ndarray:
+        """Contact offset at the start of a step on every face (m): ``s`` on ``face``, 0 elsewhere."""
+        s0 = np.zeros(self.n_faces)
+        s0[face] = s
+        return s0
+
+    def slide_rates(self, faces, s0, sign):
+        """Largest slide rate (m/s) of sign ``sign`` that keeps the contact within its face over one step."""
+        lim = self._limit[faces] - 1e-6
+        up = np.clip((lim - s0) / self.tau, 0.0, SLIDE_RATE_MAX)
+        down = np.clip((lim + s0) / self.tau, 0.0, SLIDE_RATE_MAX)
+        return np.where(sign > 0, up, np.where(sign < 0, -down, 0.0))
+
+    def end_poses(self, pose, faces, s0, ratios, slides, scale=1.0):
+        """End poses of one step from ``pose``: arrays broadcast over faces x samples."""
+        f_n = F_MAX * np.asarray(scale, float)
+        f_t = self.mu * np.asarray(ratios, float) * f_n
+        rate = self.slide_rates(faces, s0, np.asarray(slides, float))
+        end, _ = self.body.rollout(np.asarray(pose, float), faces, s0, f_n, f_t, rate, self.tau, SUBSTEPS)
+        return end, f_n, f_t, rate
+
+    def vertices(self, pose, face: int, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The node's reachable-set vertices: pose changes ``(F, K, 3)`` (angle wrapped), end poses
+        ``(F, K, 3)`` and the rod axis at the end of each step ``(F, K, 2)`` (world, m)."""
+        faces = self._faces[:, None]
+        s0 = self.start_offsets(face, s)[:, None] * np.ones(self.n_samples)
+        end, _, _, rate = self.end_poses(pose, faces, s0, self.sample_ratio[None, :], self.sample_slide[None, :])
+        rod = self.body.rod_position(end, faces, s0 + rate * self.tau)
+        return wrapped_diff(end, np.asarray(pose, float)), end, rod
+
+    # -- queries ---------------------------------------------------------------------------------
+    def project(self, q, poses, reach, ray_ok, current_face=None, switch_penalty: float = 0.0,
+                slide_penalty: float = 1e-6):
+        """Project sample ``q`` onto the rays of ``n`` nodes: ``poses (n, 3)``, ``reach (n, F, K, 3)``.
+
+        ``ray_ok (n, F, K)`` masks the rays out of bounds. Returns ``(node, face, sample, alpha, dist2)``
+        of the nearest ray point (weighted metric); ``alpha`` is 0 when every ray is masked.
+        Ranking adds ``switch_penalty`` (m) to the distance on faces other than ``current_face (n,)`` and
+        ``slide_penalty`` (m) on sliding samples, so that sticking pushes on the same face win ties.
+        """
+        diff = wrapped_diff(np.asarray(q, float)[None, :], poses)  # (n, 3)
+        w = self.w2
+        num = np.einsum("nfkc,nc,c->nfk", reach, diff, w)
+        den = np.einsum("nfkc,nfkc,c->nfk", reach, reach, w) + 1e-18
+        alpha = np.clip(num / den, 0.0, 1.0)
+        d0 = np.einsum("nc,nc,c->n", diff, diff, w)
+        dist2 = d0[:, None, None] - 2.0 * alpha * num + alpha * alpha * den
+        rank = np.sqrt(np.maximum(dist2, 0.0)) + slide_penalty * (self.sample_slide != 0)[None, None, :]
+        if current_face is not None and switch_penalty:
+            rank = rank + switch_penalty * (self._faces[None, :] != np.asarray(current_face)[:, None])[:, :, None]
+        rank = np.where(ray_ok, rank, np.inf)
+        flat = int(np.argmin(rank))
+        n, f, k = np.unravel_index(flat, dist2.shape)
+        if not np.isfinite(rank[n, f, k]):
+            return 0, 0, 0, 0.0, np.inf
+        return int(n), int(f), int(k), float(alpha[n, f, k]), float(dist2[n, f, k])
+
+    def refine(self, q, pose, face: int, s0: float, sample: int) -> tuple[Push, np.ndarray, float]:
+        """Best input on one face towards ``q``: fine sticking ratios, or the chosen sliding sample.
+
+        Returns the :class:`Push`, its predicted end pose and the predicted weighted squared distance.
+        """
+        pose = np.asarray(pose, float)
+        if self.sample_slide[sample] != 0:
+            ratios = np.array([self.sample_ratio[sample]])
+            slides = np.array([self.sample_slide[sample]])
+        else:
+            ratios, slides = FINE_RATIOS, np.zeros_like(FINE_RATIOS)
+        end, _, _, _ = self.end_poses(pose, face, s0, ratios, slides)
+        delta = wrapped_diff(end, pose)
+        diff = wrapped_diff(np.asarray(q, float), pose)
+        num = delta @ (self.w2 * diff)
+        den = np.einsum("kc,kc,c->k", delta, delta, self.w2) + 1e-18
+        alpha = np.clip(num / den, MIN_STEP_ALPHA, 1.0)
+        j = int(np.argmin(diff @ (self.w2 * diff) - 2 * alpha * num + alpha**2 * den))
+        a = float(alpha[j])
+        end, f_n, f_t, rate = self.end_poses(pose, face, s0, ratios[j], slides[j], scale=a)
+        res = wrapped_diff(np.asarray(q, float), end)
+        push = Push(face, float(s0), float(f_n), float(f_t), float(rate))
+        return push, end, float(res @ (self.w2 * res))

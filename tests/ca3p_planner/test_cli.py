@@ -1,0 +1,91 @@
+"""ca3p-plan and ca3p-bench command lines: files written, bad input refused with a message."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from ca3p_msgs_py.plan import PLAN_FORMAT, Plan
+from ca3p_msgs_py.scene_io import load_scene
+from ca3p_planner.validator import validate_plan
+
+BIN = Path(sys.executable).parent
+
+
+def run(tool: str, *args, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run([str(BIN / tool), *map(str, args)], capture_output=True, text=True, timeout=240, cwd=cwd)
+
+
+def test_plan_cli_writes_plan_json_and_png(tmp_path):
+    out, png = tmp_path / "plan.json", tmp_path / "plan.png"
+    r = run("ca3p-plan", "--scene", "paper_scene4", "--seed", "0", "--out", out, "--png", png, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout.strip().splitlines()[-1])
+    assert summary["ok"] is True and summary["code"] == "ok"
+    d = json.loads(out.read_text())
+    assert d["format"] == PLAN_FORMAT and d["planner"] == "ca3p" and d["seed"] == 0
+    for key in ("planning_time_s", "nodes", "path_length_m", "face_switches", "obstacles_moved",
+                "max_obstacle_displacement_m", "final_position_error_m", "final_angle_error_rad"):
+        assert key in d["stats"]
+    p = Plan.from_json(out.read_text())
+    scene = load_scene("paper_scene4")
+    assert scene.goal.tolerance.accepts(p.steps[-1].pose, scene.goal.pose)
+    assert validate_plan(p, scene).ok
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--scene", "paper_scene9"], "unknown scene name"),
+    (["--scene", "paper_scene4", "--start", "0.25", "nan", "1.57"], "invalid_start"),
+    (["--scene", "paper_scene4", "--goal", "0.25", "0.6", "1.57"], "outside the workspace"),
+    (["--scene", "paper_scene4", "--goal", "0.28", "0.18", "0"], "trapezoid"),
+])
+def test_plan_cli_bad_input(tmp_path, args, words):
+    r = run("ca3p-plan", *args, "--out", tmp_path / "p.json", cwd=tmp_path)
+    assert r.returncode == 2
+    assert words in r.stderr
+    assert not (tmp_path / "p.json").exists()
+
+
+def test_plan_cli_broken_scene_file_names_the_field(tmp_path):
+    scene = json.loads((Path(load_scene.__code__.co_filename).parent / "data/scenes/paper_scene4.json").read_text())
+    scene["obstacles"][0]["pose"] = [0.1, "x", 0.0]
+    f = tmp_path / "broken.json"
+    f.write_text(json.dumps(scene))
+    r = run("ca3p-plan", "--scene", f, "--out", tmp_path / "p.json", cwd=tmp_path)
+    assert r.returncode == 2
+    assert "obstacles[0].pose" in r.stderr
+
+
+def test_help_documents_options():
+    for tool, options in (("ca3p-plan", ["--scene", "--planner", "--seed", "--time-limit", "--max-nodes", "--out",
+                                         "--png", PLAN_FORMAT]),
+                          ("ca3p-bench", ["--scene", "--planner", "--trials", "--seed", "--time-limit", "--jobs",
+                                          "--out", "results.json", "table.md", "boxplots.png"])):
+        r = run(tool, "--help")
+        assert r.returncode == 0
+        for o in options:
+            assert o in r.stdout, (tool, o)
+
+
+def test_bench_writes_results_table_and_boxplots(tmp_path):
+    out = tmp_path / "bench"
+    r = run("ca3p-bench", "--scene", "paper_scene4", "--planner", "ca3p", "--trials", "2", "--seed", "0",
+            "--time-limit", "60", "--jobs", "2", "--out", out, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads((out / "results.json").read_text())
+    assert doc["jobs"] == 2 and doc["caps"]["max_nodes"] == 1500 and doc["machine"]["cores"] >= 1
+    assert len(doc["trials"]) == 2
+    for rec in doc["trials"]:
+        for key in ("scene", "planner", "trial", "seed", "success", "validated", "planning_time_s", "path_length_m",
+                    "nodes", "face_switches", "obstacles_moved", "final_position_error_m", "final_angle_error_rad",
+                    "failure"):
+            assert key in rec
+        assert rec["success"] == (rec["validated"] is True)
+    assert [t["seed"] for t in doc["trials"]] == [0, 1]
+    table = (out / "table.md").read_text()
+    assert "| Success ca3p |" in table and "(30/30)" in table and "/2" in table
+    assert (out / "boxplots.png").read_bytes()[:4] == b"\x89PNG"

@@ -1,0 +1,137 @@
+"""CA3P / CA3P-s planner: goal reached, physical steps, determinism, bad inputs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from ca3p_msgs_py.errors import PlanCode, PlanningError
+from ca3p_msgs_py.scene import MOVABLE
+from ca3p_msgs_py.scene_io import load_scene
+from ca3p_planner.mechanics import F_MAX, SLIDE_RATE_MAX, STEP_TIME, PushedBody
+from ca3p_planner.planner import plan
+from ca3p_planner.problem import PlannerOptions
+from ca3p_planner.validator import validate_plan
+
+EPS = 1e-9
+
+
+def check_physical(the_plan, scene):
+    """Every step: force in the cone and within the limit, sliding only on the cone edge, offset on the face,
+    the pose after a step on one face consistent with the contact offset, obstacles recorded by name."""
+    body = PushedBody.from_body(scene.target, scene.target.mass, scene.friction.pusher_slider)
+    mu = scene.friction.pusher_slider
+    movable = sorted(b.name for b in scene.obstacles if b.kind == MOVABLE)
+    steps = the_plan.steps
+    for k, st in enumerate(steps):
+        assert sorted(st.obstacles) == movable
+        assert math.isclose(st.t, k * STEP_TIME, abs_tol=1e-9)
+        assert -EPS <= st.f_n <= F_MAX + EPS
+        assert abs(st.f_t) <= mu * st.f_n + EPS, f"step {k}: force outside the friction cone"
+        assert abs(st.slide_rate) <= SLIDE_RATE_MAX + EPS
+        if st.slide_rate != 0.0:
+            assert math.isclose(st.f_t, mu * st.f_n * math.copysign(1.0, st.slide_rate), abs_tol=1e-9), \
+                f"step {k}: sliding with the force off the cone edge"
+        assert abs(st.contact_offset) <= body.offset_limit(st.face) + EPS
+        rod = body.rod_position(np.array(st.pose), st.face, st.contact_offset)
+        assert np.allclose(rod, st.rod, atol=1e-9)
+        if k > 0:
+            prev = steps[k - 1]
+            assert st.face_switch == (st.face != prev.face)
+            if not st.face_switch:  # the contact moves only by the commanded sliding
+                assert math.isclose(st.contact_offset, prev.contact_offset + prev.slide_rate * STEP_TIME,
+                                    abs_tol=1e-7)
+            else:
+                assert st.contact_offset == 0.0
+    last = steps[-1]
+    assert last.f_n == last.f_t == last.slide_rate == 0.0
+
+
+@pytest.fixture(scope="module")
+def scene4_plan():
+    scene = load_scene("paper_scene4")
+    return scene, plan(scene, "ca3p", PlannerOptions(seed=0, max_nodes=1500, time_limit=60))
+
+
+def test_ca3p_scene4_reaches_goal_with_physical_steps(scene4_plan):
+    scene, result = scene4_plan
+    assert result.code == PlanCode.OK and result.plan is not None
+    p = result.plan
+    assert scene.goal.tolerance.accepts(p.steps[-1].pose, scene.goal.pose)
+    assert p.steps[0].pose == pytest.approx(scene.target.pose)
+    check_physical(p, scene)
+    # straight segments between steps: one step moves the slider at most F_MAX * tau (plus rotation slack)
+    d = [math.hypot(b.pose[0] - a.pose[0], b.pose[1] - a.pose[1]) for a, b in zip(p.steps, p.steps[1:])]
+    assert max(d) <= F_MAX * STEP_TIME * 1.2
+    assert p.stats["path_length_m"] == pytest.approx(sum(d))
+    assert p.stats["path_length_m"] >= 0.39  # at least the straight start-goal distance (0.40 m) less tolerance
+    assert p.stats["obstacles_moved"] == 0  # scene 4 has only fixed obstacles
+    report = validate_plan(p, scene)
+    assert report.ok, report.summary()
+
+
+def test_same_seed_same_plan(scene4_plan):
+    scene, first = scene4_plan
+    second = plan(scene, "ca3p", PlannerOptions(seed=0, max_nodes=1500, time_limit=60))
+    assert second.plan is not None
+    a = [s.to_dict() for s in first.plan.steps]
+    b = [s.to_dict() for s in second.plan.steps]
+    assert a == b
+    assert first.stats["nodes"] == second.stats["nodes"]
+
+
+def test_ca3p_scene0_pushes_obstacles_away():
+    scene = load_scene("paper_scene0")
+    result = plan(scene, "ca3p", PlannerOptions(seed=2, time_limit=60))
+    assert result.plan is not None, result.stats
+    p = result.plan
+    assert scene.goal.tolerance.accepts(p.steps[-1].pose, scene.goal.pose)
+    check_physical(p, scene)
+    # the three boxes block every way: the plan must move at least one of them
+    assert p.stats["obstacles_moved"] >= 1
+    assert p.stats["max_obstacle_displacement_m"] > 0.01
+    report = validate_plan(p, scene)
+    assert report.ok, report.summary()
+
+
+def test_node_cap_and_time_limit_codes():
+    scene = load_scene("paper_scene4")
+    r = plan(scene, "ca3p", PlannerOptions(seed=1, max_nodes=3))
+    assert r.plan is None and r.code == PlanCode.NO_PATH and r.stats["nodes"] <= 3
+    r = plan(scene, "ca3p-s", PlannerOptions(seed=1, time_limit=0.0))
+    assert r.plan is None and r.code == PlanCode.TIMEOUT
+
+
+@pytest.mark.parametrize("start, goal, code, words", [
+    ((0.25, float("nan"), 1.57), None, PlanCode.INVALID_START, "NaN"),
+    ((0.6, 0.05, 1.57), None, PlanCode.INVALID_START, "outside the workspace"),
+    (None, (0.25, 0.49, 1.57), PlanCode.INVALID_GOAL, "outside the workspace"),
+    (None, (0.28, 0.18, 0.0), PlanCode.INVALID_GOAL, "trapezoid"),
+    ((0.08, 0.34, 0.0), None, PlanCode.INVALID_START, "triangle"),
+    (None, (0.25, 0.45, float("inf")), PlanCode.INVALID_GOAL, "NaN or infinity"),
+])
+def test_bad_inputs_give_codes(start, goal, code, words):
+    scene = load_scene("paper_scene4")
+    with pytest.raises(PlanningError) as info:
+        plan(scene, "ca3p", PlannerOptions(seed=0), start=start, goal=goal)
+    assert info.value.code == code
+    assert words in info.value.message
+
+
+def test_start_on_a_movable_obstacle_is_invalid():
+    scene = load_scene("paper_scene0")
+    box = scene.body("box_2")
+    with pytest.raises(PlanningError) as info:
+        plan(scene, "ca3p", start=box.pose)
+    assert info.value.code == PlanCode.INVALID_START and "box_2" in info.value.message
+
+
+def test_unknown_planner_and_bad_options():
+    scene = load_scene("paper_scene4")
+    with pytest.raises(ValueError, match="unknown planner"):
+        plan(scene, "rrt*")
+    with pytest.raises(ValueError, match="max_nodes"):
+        PlannerOptions(max_nodes=0)
+    with pytest.raises(ValueError, match="goal_bias"):
+        PlannerOptions(goal_bias=1.5)

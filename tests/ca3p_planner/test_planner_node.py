@@ -1,0 +1,231 @@
+"""The /plan service over DDS: the planner node in its own process, this test as the client."""
+
+from __future__ import annotations
+
+import math
+import re
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")  # noqa: F841  (installed by make test; a clear skip reason otherwise)
+
+from ca3p_msgs_py.codecs.diagnostics import PLANNER_STATUS_NAME, find_status, values_from_status  # noqa: E402
+from ca3p_msgs_py.codecs.plan_request import make_plan_request  # noqa: E402
+from ca3p_msgs_py.codecs.scene_markers import scene_to_markers  # noqa: E402
+from ca3p_msgs_py.codecs.time import time_to_ns  # noqa: E402
+from ca3p_msgs_py.environment import ros_environment  # noqa: E402
+from ca3p_msgs_py.ros.qos import LATCHED_QOS, qos_for  # noqa: E402
+from ca3p_msgs_py.scene_io import load_scene  # noqa: E402
+from ca3p_msgs_py.testing import ProcessGroup  # noqa: E402
+
+from ca3p_msgs_py import names  # noqa: E402
+
+pytestmark = pytest.mark.ros
+ROOT = Path(__file__).resolve().parents[2]
+
+
+class Client:
+    """A client node in the test process: publishes the scene, calls /plan, collects outputs."""
+
+    def __init__(self, scene, scene_topic=names.SCENE_STATE, service=names.PLAN_SERVICE):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from nav_msgs.srv import GetPlan
+        from rclpy.executors import SingleThreadedExecutor
+        from trajectory_msgs.msg import JointTrajectory
+        from visualization_msgs.msg import MarkerArray
+
+        self.scene = scene
+        self.node = rclpy.create_node(f"test_client_{abs(hash(service)) % 10000}")
+        self.scene_pub = self.node.create_publisher(MarkerArray, scene_topic, qos_for(names.SCENE_STATE))
+        self.publishing = True
+        self.controls, self.statuses = [], []
+        self.node.create_subscription(JointTrajectory, names.PLAN_CONTROL, self.controls.append, LATCHED_QOS)
+        self.node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, self._on_diag, qos_for(names.DIAGNOSTICS))
+        self.client = self.node.create_client(GetPlan, service)
+        self.node.create_timer(0.1, self._publish_scene)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+
+    def _on_diag(self, msg):
+        st = find_status(msg, PLANNER_STATUS_NAME)
+        if st is not None:
+            self.statuses.append((st, values_from_status(st)))
+
+    def _publish_scene(self):
+        if self.publishing:
+            stamp = self.node.get_clock().now().nanoseconds
+            self.scene_pub.publish(scene_to_markers(self.scene, stamp))
+
+    def call(self, request, timeout=60.0):
+        assert self.client.wait_for_service(timeout_sec=20.0), "the /plan service did not appear"
+        n_before = len(self.statuses)
+        future = self.client.call_async(request)
+        deadline = time.monotonic() + timeout
+        while not future.done() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert future.done(), "no /plan response in time"
+        while len(self.statuses) <= n_before and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert len(self.statuses) > n_before, "no planner status on /diagnostics"
+        return future.result(), self.statuses[-1]
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+
+
+@pytest.fixture(scope="module")
+def ros():
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+def _planner(group, *params, remaps=()):
+    args = []
+    for p in params:
+        args += ["-p", p]
+    for r in remaps:
+        args += ["-r", r]
+    proc = group.start("ca3p-planner-node", name=f"planner_{len(group.processes)}", ros_args=args)
+    assert proc.wait_for_output("planner_node ready", 30.0), group.logs()
+    return proc
+
+
+def _set_params(node_name, **values):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+
+    node = rclpy.create_node("test_param_client")
+    try:
+        cli = node.create_client(SetParameters, f"/{node_name}/set_parameters")
+        assert cli.wait_for_service(timeout_sec=10.0)
+        req = SetParameters.Request()
+        for k, v in values.items():
+            pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(v)) if isinstance(v, float) \
+                else ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=int(v))
+            req.parameters.append(Parameter(name=k, value=pv))
+        fut = cli.call_async(req)
+        rclpy.spin_until_future_complete(node, fut, timeout_sec=10.0)
+        assert fut.done() and all(r.successful for r in fut.result().results), fut.result()
+    finally:
+        node.destroy_node()
+
+
+def _assert_failure(resp_status, code, words):
+    resp, (status, values) = resp_status
+    assert len(resp.plan.poses) == 0
+    assert values["code"] == code, (values, status.message)
+    assert re.search(words, status.message), status.message
+    return values
+
+
+def test_plan_service_good_and_bad_requests(ros, tmp_path):
+    scene = load_scene("paper_scene0")
+    goal = scene.goal.pose
+    with ProcessGroup(log_dir=tmp_path) as group:
+        _planner(group, "scene_file:=paper_scene0", "seed:=3", "time_limit:=30.0", "target_stale_s:=1.0")
+        client = Client(scene)
+        try:
+            # a good request: start = the target's current pose (zero quaternion)
+            resp, (status, values) = client.call(make_plan_request(goal))
+            poses = resp.plan.poses
+            assert len(poses) > 10, group.logs()
+            last = poses[-1].pose
+            yaw = 2 * math.atan2(last.orientation.z, last.orientation.w)
+            assert math.hypot(last.position.x - goal[0], last.position.y - goal[1]) <= scene.goal.tolerance.position
+            assert abs(math.remainder(yaw - goal[2], 2 * math.pi)) <= scene.goal.tolerance.angle
+            assert values["code"] == "ok" and values["request_id"] == 1 and values["scene_source"] == "topic"
+            assert values["goal_y"] == pytest.approx(goal[1])
+            plan_id = time_to_ns(resp.plan.header.stamp)
+            assert values["plan_id"] == plan_id and values["nodes"] > 0 and values["path_length_m"] > 0.3
+            deadline = time.monotonic() + 10
+            def have_control():
+                return any(time_to_ns(c.header.stamp) == plan_id for c in client.controls)
+
+            while not have_control() and time.monotonic() < deadline:
+                time.sleep(0.05)
+            control = next(c for c in client.controls if time_to_ns(c.header.stamp) == plan_id)
+            assert len(control.points) == len(poses)
+            assert list(control.joint_names[:3]) == ["x", "y", "theta"]
+            assert "box_1/x" in control.joint_names
+
+            # bad requests: each an empty path, the documented code and a message naming it
+            bad = make_plan_request(goal, start=(0.6, 0.05, 1.57))
+            _assert_failure(client.call(bad), "invalid_start", "workspace")
+            bad = make_plan_request(goal)
+            bad.goal.pose.position.x = float("nan")
+            _assert_failure(client.call(bad), "invalid_goal", "(?i)nan|finite")
+            bad = make_plan_request(goal)
+            bad.goal.header.frame_id = "map"
+            _assert_failure(client.call(bad), "invalid_frame", "frame")
+            bad = make_plan_request((0.25, 0.25, 1.2566), start=scene.obstacles[1].pose)
+            _assert_failure(client.call(bad), "invalid_start", "overlaps")
+            _set_params("ca3p_planner", time_limit=0.1, max_nodes=1_000_000)
+            _assert_failure(client.call(make_plan_request(goal)), "timeout", "time limit")
+            _set_params("ca3p_planner", time_limit=30.0, max_nodes=10)
+            _assert_failure(client.call(make_plan_request(goal)), "no_path", "node cap")
+            _set_params("ca3p_planner", max_nodes=1500)
+            client.publishing = False
+            time.sleep(1.6)
+            values = _assert_failure(client.call(make_plan_request(goal)), "stale_scene", "target")
+            client.publishing = True
+            time.sleep(0.5)
+            # a second request while one is planning is refused at once with "busy", not dropped
+            first = client.client.call_async(make_plan_request(goal))
+            time.sleep(0.3)
+            resp, (status, values) = client.call(make_plan_request(goal))
+            assert len(resp.plan.poses) == 0 and values["code"] == "busy", (values, status.message)
+            deadline = time.monotonic() + 60
+            while not first.done() and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert first.done() and len(first.result().plan.poses) > 10
+            time.sleep(0.5)  # let the first request's status arrive before the next call counts statuses
+            # the node still answers a good request, and counts requests
+            resp, (status, values) = client.call(make_plan_request(goal))
+            assert len(resp.plan.poses) > 10 and values["code"] == "ok" and values["request_id"] == 12
+        finally:
+            client.close()
+
+
+def test_no_scene_and_fixed_obstacle_goal(ros, tmp_path):
+    scene = load_scene("paper_scene1")
+    fixed = scene.fixed_obstacles[0]
+    with ProcessGroup(log_dir=tmp_path) as group:
+        _planner(group, "scene_file:=paper_scene1", "use_file_poses:=false", "scene_topic:=other/scene",
+                 "time_limit:=5.0", remaps=("__node:=planner_b", "plan:=plan_b"))
+        client = Client(scene, scene_topic="other/scene", service="plan_b")
+        try:
+            client.publishing = False
+            _assert_failure(client.call(make_plan_request(scene.goal.pose)), "no_scene", "never been measured|no scene")
+            client.publishing = True
+            time.sleep(0.5)
+            goal_in_fixed = (fixed.pose[0], fixed.pose[1], 1.5708)
+            _assert_failure(client.call(make_plan_request(goal_in_fixed)), "invalid_goal", fixed.name)
+        finally:
+            client.close()
+
+
+def _readme_snippet() -> str:
+    text = (ROOT / "README.md").read_text()
+    m = re.search(r"<!-- plan-client-snippet -->\s*```python\n(.*?)```", text, re.S)
+    assert m, "README.md lacks the /plan Python client snippet"
+    return m.group(1)
+
+
+def test_readme_python_client_snippet_runs(tmp_path):
+    with ProcessGroup(log_dir=tmp_path) as group:
+        _planner(group, "scene_file:=paper_scene4", "seed:=2", "time_limit:=30.0")
+        script = tmp_path / "snippet.py"
+        script.write_text(_readme_snippet())
+        out = subprocess.run([sys.executable, str(script)], env=ros_environment(), capture_output=True, text=True,
+                             timeout=90)
+        assert out.returncode == 0, out.stdout + out.stderr + group.logs()
+        assert re.search(r"poses: [1-9]\d+", out.stdout), out.stdout
