@@ -35,7 +35,7 @@ unit: $(STAMP)
 
 ## the main job: see README
 demo: $(STAMP)
-	$(VENV)/bin/ca3p-scene show ur5_tabletop --png runs/ur5_tabletop_scene.png
+	$(VENV)/bin/ca3p-bringup --scene ur5_tabletop --headless --time-limit 120
 
 clean:
 	rm -rf $(VENV) build install log runs .pytest_cache
