@@ -150,8 +150,11 @@ class PlannerNode(Node):
         return response
 
     def _publish_status(self, code, message, request_id, goal, plan_id: int = 0, stats=None) -> None:
-        level = self.get_logger().info if code is PlanCode.OK else self.get_logger().warning
-        level(f"/plan request {request_id}: {PlanCode(code).value}: {message}")
+        text = f"/plan request {request_id}: {PlanCode(code).value}: {message}"
+        if code is PlanCode.OK:  # one call site per severity: rclpy refuses to mix them at one site
+            self.get_logger().info(text)
+        else:
+            self.get_logger().warning(text)
         self.diag_pub.publish(planner_status(code, message, request_id, goal, self.now_ns(), plan_id, stats,
                                              self.service.scene_source))
 

@@ -89,8 +89,11 @@ def test_perceived_scene_matches_sim_ground_truth(tmp_path):
         assert max(pos) < 2.0 and np.mean(pos) < 1.0, pos  # mm
         assert max(yaw) < 1.5 and np.mean(yaw) < 0.5, yaw  # deg
         # every body's stamp is the stamp of an image the sim published
-        image_stamps = set(got["image"])
         stamps = {time_to_ns(mk.header.stamp) for mk in state.markers}
+        # this test's own image subscription is best effort, KEEP_LAST 1: spin on until it has seen an
+        # image at least as new as the state; then every stamp must be one the sim's images carried
+        _wait(ex, lambda: got["image"] and max(got["image"]) >= max(stamps), 10.0)
+        image_stamps = set(got["image"])
         assert stamps and max(stamps) <= max(image_stamps) and stamps & image_stamps
         st = next(find_status(d, STATUS_NAME) for d in reversed(got["diag"]) if find_status(d, STATUS_NAME))
         values = values_from_status(st)

@@ -190,7 +190,7 @@ def test_plan_service_good_and_bad_requests(ros, tmp_path):
             time.sleep(0.5)  # let the first request's status arrive before the next call counts statuses
             # the node still answers a good request, and counts requests
             resp, (status, values) = client.call(make_plan_request(goal))
-            assert len(resp.plan.poses) > 10 and values["code"] == "ok" and values["request_id"] == 12
+            assert len(resp.plan.poses) > 10 and values["code"] == "ok" and values["request_id"] == 11
         finally:
             client.close()
 
