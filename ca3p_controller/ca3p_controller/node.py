@@ -17,7 +17,6 @@ from __future__ import annotations
 import sys
 
 import numpy as np
-import rclpy
 from ca3p_msgs_py.codecs.diagnostics import ERROR, OK, WARN, diagnostic_array, make_status
 from ca3p_msgs_py.codecs.plan_msgs import trajectory_to_plan
 from ca3p_msgs_py.codecs.plan_request import make_plan_request, twist_command
@@ -26,14 +25,13 @@ from ca3p_msgs_py.codecs.scene_markers import markers_to_scene
 from ca3p_msgs_py.codecs.time import time_to_ns
 from ca3p_msgs_py.errors import CodecError, SceneError
 from ca3p_msgs_py.ros.qos import LATCHED_QOS, qos_for
+from ca3p_msgs_py.ros.spin import run_node
 from ca3p_msgs_py.scene_io import DEFAULT_SCENE, load_scene
 from ca3p_planner.mechanics import PushedBody
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.srv import GetPlan
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -263,33 +261,13 @@ class ControllerNode(Node):
                                                self.get_clock().now().nanoseconds))
 
 
+def _stop_pusher(node: ControllerNode) -> None:
+    node.cmd_pub.publish(twist_command((0.0, 0.0, 0.0), node.get_clock().now().nanoseconds))
+
+
 def main(argv=None) -> int:
-    args = sys.argv if argv is None else argv
-    if "-h" in args or "--help" in args:
-        print(__doc__)
-        print("usage: controller_node [--ros-args -p scene_file:=NAME -p control_rate:=25.0 ...]")
-        return 0
-    rclpy.init(args=args)
-    try:
-        node = ControllerNode()
-    except (SceneError, ValueError, ParameterException) as exc:
-        print(f"controller_node: error: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        try:
-            node.cmd_pub.publish(twist_command((0.0, 0.0, 0.0), node.get_clock().now().nanoseconds))
-        except Exception:  # noqa: BLE001 - the context may already be gone at shutdown
-            pass
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(ControllerNode, argv, doc=__doc__, on_exit=_stop_pusher,
+                    usage="controller_node [--ros-args -p scene_file:=NAME -p control_rate:=25.0 ...]")
 
 
 if __name__ == "__main__":

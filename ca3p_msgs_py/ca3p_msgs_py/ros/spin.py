@@ -13,6 +13,7 @@ import sys
 from collections.abc import Callable
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
 
 from ..environment import apply_to_current_process
@@ -23,7 +24,7 @@ def run_node(make_node: Callable, argv=None, *, threads: int = 1, usage: str = "
              on_exit: Callable | None = None) -> int:
     """Run one node until Ctrl-C, SIGTERM (rclpy's handler) or shutdown; returns the exit code.
 
-    ``make_node()`` builds the node after ``rclpy.init``; a ``SceneError``/``ValueError`` there is
+    ``make_node()`` builds the node after ``rclpy.init``; a ``SceneError``/``ValueError``/bad parameter there is
     printed and gives exit code 2. ``threads > 1`` spins a MultiThreadedExecutor. ``on_exit(node)``
     runs before the node is destroyed (e.g. to stop a robot).
     """
@@ -37,7 +38,7 @@ def run_node(make_node: Callable, argv=None, *, threads: int = 1, usage: str = "
     rclpy.init(args=args)
     try:
         node = make_node()
-    except (SceneError, ValueError) as exc:
+    except (SceneError, ValueError, ParameterException) as exc:
         print(f"{args[0] if args else 'node'}: error: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
