@@ -1,0 +1,226 @@
+"""WORK IN PROGRESS, not collected by pytest (the file name does not start with ``test_``).
+
+The end-to-end retrieval test of issue 8. It fails today: on paper_scene0 the rod hides the target's
+marker during the push, the controller's perception goes stale and the replans are refused with
+``stale_scene`` (see the closing note of the first session). Rename this file to
+``test_end_to_end.py`` once the retrieval succeeds; until then it counts for nothing.
+
+End to end: ``ca3p-bringup`` retrieves the target on a paper scene with perception in the loop, records
+the run, and perception run again on the recording's replay reproduces the recorded scene states.
+
+One bringup run (sim, perception, planner, controller and the recorder, each its own process) on
+:data:`SCENE` with seed :data:`SEED`, the camera at :data:`CAMERA_RATE` Hz of sim time and real-time
+factor 1; the controller plans and tracks on perception's ``/scene/state`` (the default). Checks:
+
+1. exit code 0 (the camera ran at 10-15 Hz of sim time and the sim no faster than real time: from
+   the recorded CameraInfo stamps and ``/clock``), and the target's last ground-truth pose in the
+   recording (``/sim/scene/ground_truth``, not only the bringup's own judgement) within the scene's
+   ``goal.execution_tolerance``;
+2. the recording passes ``pymcap-cli doctor`` (exit code 0) and is smaller than
+   :data:`MAX_MB_PER_SIM_MINUTE` MB per minute of recorded sim time (measured: see the constant);
+3. it reads back (:class:`~ca3p_bringup.bag_reader.Recording`) with the planned topics (``/plan/path``,
+   ``/plan/control``) and the executed ones (``/pusher/cmd_vel``, ``/sim/scene/ground_truth``,
+   ``/scene/state``), and the recorded plan decodes to a path that ends within the goal tolerance;
+4. ``ca3p-replay run.mcap --topics /camera/image_raw /camera/camera_info /clock --rate 2`` into a fresh
+   ``ca3p-perception-node`` (``use_sim_time``, the bringup's parameters) whose ``scene/state`` a second
+   ``ca3p-record`` records: at least :data:`MIN_MATCHED_FRAMES` image stamps appear in both, and at
+   each every body measured in that frame has the same pose within :data:`POSE_TOL_M` /
+   :data:`POSE_TOL_DEG` for at least :data:`POSE_OK_FRACTION` of them and bit-identical for at least
+   :data:`EXACT_FRACTION` (perception is deterministic per image, but its tracking filter makes a
+   frame's output depend on the frames before it, so a frame one of the two runs dropped, e.g. before
+   its first CameraInfo, moves the next estimates a little: hence tolerances and fractions).
+
+The debug image is switched off (``perception:publish_debug_image:=false``): it doubles the
+recording and costs perception CPU, and nothing here reads it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+from ca3p_bringup.bag_reader import Recording
+from ca3p_bringup.bringup_config import node_launch, parse_command_line
+from ca3p_msgs_py.process import resolve_executable
+from ca3p_msgs_py.scene_io import load_scene
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+SCENE = "paper_scene0"
+SEED = 1
+CAMERA_RATE = 15.0  # Hz of sim time
+TIME_LIMIT = 90.0  # sim s from the goal; the plan (0.5 m, 3 face switches) takes ~35 s, one replan ~60 s
+BRINGUP_WALL_TIMEOUT = 300.0  # s; the bringup's own limits (ready 90 s wall, TIME_LIMIT sim) end it before
+#: Recording size bound, MB (1e6 bytes) per minute of sim time in the file (first to last /clock).
+#: Measured on this scene without the debug image: 22.9 MB for 46.4 sim s (30 MB/min, pushing) and
+#: 24.3 MB for 91.3 sim s (16 MB/min, mostly standing still); the camera's PNG images are 88 % of the
+#: message bytes (the zstd chunks halve the file again). With the debug image (the bringup's default) it is
+#: about twice that: 36.1 MB for 21.2 sim s on ur5_tabletop (102 MB/min).
+MAX_MB_PER_SIM_MINUTE = 60.0
+MIN_MATCHED_FRAMES = 100  # image stamps in both the recording and the replay's perception output
+MIN_MATCHED_FRACTION = 0.9  # of the recorded scene states
+POSE_TOL_M = 0.5e-3
+POSE_TOL_DEG = 0.2
+POSE_OK_FRACTION = 0.95  # of the matched (frame, body) pairs within POSE_TOL_*
+REPLAY_RATE = 2.0  # the replay runs at twice the recorded (wall) speed: the recorded sim ran at ~0.5 real time
+EXACT_FRACTION = 0.5  # of the pairs bit-identical (measured on ur5_tabletop: 83 %, the rest within 0.12 mm / 0.11°)
+
+PLANNED = ["/plan/path", "/plan/control"]
+EXECUTED = ["/pusher/cmd_vel", "/sim/scene/ground_truth", "/scene/state"]
+BRINGUP_ARGS = ["--scene", SCENE, "--seed", str(SEED), "--headless", "--camera-rate", f"{CAMERA_RATE:g}",
+                "--rtf", "1", "--time-limit", f"{TIME_LIMIT:g}", "--param", "perception:publish_debug_image:=false"]
+
+
+def _deserialize(recording: Recording, topic: str):
+    from ca3p_bringup.replay import _import_type
+    from rclpy.serialization import deserialize_message
+
+    out = []
+    for schema, _channel, message in recording.iter_messages(topics=[topic]):
+        name = schema.name if schema.name.count("/") == 2 else schema.name.replace("/", "/msg/")
+        out.append((message.log_time, deserialize_message(bytes(message.data), _import_type(name))))
+    return out
+
+
+def _frames(recording: Recording, scene) -> dict[int, dict[str, tuple[float, float, float]]]:
+    """``/scene/state`` by image stamp (ns): the bodies measured in that image (marker stamp = the newest)."""
+    from ca3p_msgs_py.codecs.scene_markers import markers_to_scene
+
+    frames = {}
+    for _t, msg in _deserialize(recording, "/scene/state"):
+        m = markers_to_scene(msg, scene)
+        if not m.bodies:
+            continue
+        stamp = max(b.stamp_ns for b in m.bodies.values())
+        frames[stamp] = {n: b.pose for n, b in m.bodies.items() if b.stamp_ns == stamp}
+    return frames
+
+
+def _angle_deg(a: float, b: float) -> float:
+    return abs(math.degrees(math.atan2(math.sin(a - b), math.cos(a - b))))
+
+
+def _run_bringup(processes, out: Path) -> int:
+    argv = [resolve_executable("ca3p-bringup"), *BRINGUP_ARGS, "--out", str(out)]
+    proc = processes.start(argv, name="bringup")
+    try:
+        return proc.wait(BRINGUP_WALL_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"ca3p-bringup still running after {BRINGUP_WALL_TIMEOUT} s:\n{proc.log_text()[-4000:]}")
+
+
+def _replay_perception(processes, run_mcap: Path, out: Path, bringup_args: list[str]) -> Path:
+    """Perception (the bringup's command line and parameters) on the replayed camera; its scene/state recorded."""
+    cfg = parse_command_line(bringup_args + ["--out", str(out)])
+    launch = node_launch(cfg, "perception")
+    assert ("-p", "use_sim_time:=true") in zip(launch.ros_args, launch.ros_args[1:])
+    perception = processes.start(launch.argv, name="replay_perception", ros_args=launch.ros_args)
+    states = out / "replay_states.mcap"
+    recorder = processes.start([resolve_executable("ca3p-record"), "--out", str(states), "--topics", "/scene/state"],
+                               name="replay_recorder")
+    assert recorder.wait_for_output("subscribed /scene/state", 30.0), recorder.log_text()
+    replay = processes.start([resolve_executable("ca3p-replay"), str(run_mcap), "--topics", "/camera/image_raw",
+                              "/camera/camera_info", "/clock", "--wait-for", "/camera/image_raw",
+                              "/camera/camera_info", "/clock", "--delay", "1.0", "--rate", f"{REPLAY_RATE:g}"],
+                             name="replay")
+    try:
+        code = replay.wait(180.0)
+    except subprocess.TimeoutExpired:
+        pytest.fail(f"ca3p-replay did not finish in 180 s:\n{replay.log_text()}")
+    assert code == 0, replay.log_text()
+    assert "no subscriber" not in replay.log_text(), replay.log_text()
+    assert perception.poll() is None, perception.log_text()
+    time.sleep(1.0)  # the last scene states reach the recorder
+    assert perception.stop() == 0, perception.log_text()
+    assert recorder.stop() == 0, recorder.log_text()
+    return states
+
+
+def test_bringup_retrieves_target_records_and_replays(processes, tmp_path):
+    out = tmp_path / "run"
+    code = _run_bringup(processes, out)
+    check_run(processes, load_scene(SCENE), out, code, BRINGUP_ARGS)
+
+
+def check_run(processes, scene, out: Path, code: int, bringup_args: list[str]) -> None:
+    """The checks of the module docstring on the bringup run in ``out`` (its exit code ``code``)."""
+    summary_path = out / "summary.json"
+    assert summary_path.is_file(), processes.logs()[-4000:]
+    summary = json.loads(summary_path.read_text())
+    logs = "\n".join(f"--- {k}\n" + Path(p).read_text(errors="replace")[-1500:]
+                     for k, p in summary.get("node_logs", {}).items() if Path(p).is_file())
+    assert code == 0, f"exit {code}: {summary.get('reason')}: {summary.get('message')}\n{logs}"
+    assert summary["success"] is True and summary["reason"] == "goal_reached"
+
+    # 1. the target within the execution tolerance: the summary and the recorded ground truth
+    tol = scene.goal.execution_tolerance
+    gx, gy, gth = scene.goal.pose
+    assert summary["final_position_error_m"] <= tol.position
+    assert summary["final_angle_error_rad"] <= tol.angle
+    run_mcap = Path(summary["recording"])
+    rec = Recording(run_mcap)
+    assert rec.complete, "the recording has no summary section (recorder not closed cleanly)"
+    from ca3p_msgs_py.codecs.scene_markers import markers_to_scene
+
+    truth = _deserialize(rec, "/sim/scene/ground_truth")
+    assert truth, "no ground truth recorded"
+    x, y, th = markers_to_scene(truth[-1][1], scene).bodies[scene.target.name].pose
+    assert math.hypot(x - gx, y - gy) <= tol.position, (x, y, th)
+    assert _angle_deg(th, gth) <= math.degrees(tol.angle), (x, y, th)
+    start = markers_to_scene(truth[0][1], scene).bodies[scene.target.name].pose
+    assert math.hypot(start[0] - gx, start[1] - gy) > 0.1, "the target started at the goal: nothing was tested"
+
+    # 2. a valid MCAP file of bounded size
+    doctor = subprocess.run([resolve_executable("pymcap-cli"), "doctor", str(run_mcap)], capture_output=True,
+                            text=True, timeout=120)
+    assert doctor.returncode == 0, doctor.stdout[-3000:] + doctor.stderr[-3000:]
+    ticks = [(t * 1e-9, m.clock.sec + m.clock.nanosec * 1e-9) for t, m in _deserialize(rec, "/clock")]
+    sim_minutes = (ticks[-1][1] - ticks[0][1]) / 60.0
+    assert ticks[-1][1] - ticks[0][1] <= 1.02 * (ticks[-1][0] - ticks[0][0]), "sim faster than real time"
+    info_stamps = sorted({m.header.stamp.sec + m.header.stamp.nanosec * 1e-9
+                          for _t, m in _deserialize(rec, "/camera/camera_info")})
+    rate = (len(info_stamps) - 1) / (info_stamps[-1] - info_stamps[0])
+    assert 10.0 <= rate <= CAMERA_RATE * 1.05, f"camera at {rate:.2f} Hz of sim time (recorded CameraInfo stamps)"
+    assert sim_minutes > summary["time_to_goal_s"] / 60.0
+    mb = run_mcap.stat().st_size / 1e6
+    assert mb < MAX_MB_PER_SIM_MINUTE * sim_minutes, f"{mb:.1f} MB for {sim_minutes * 60:.1f} sim s"
+
+    # 3. planned and executed topics read back
+    info = rec.info()
+    counts = {c.topic: c.count for c in info.channels}
+    for topic in PLANNED + EXECUTED + ["/camera/image_raw/compressed", "/goal_pose"]:
+        assert counts.get(topic, 0) > 0, f"{topic} not in the recording: {counts}"
+    assert counts["/pusher/cmd_vel"] > 50 and counts["/sim/scene/ground_truth"] > 100
+    from ca3p_msgs_py.codecs.plan_msgs import path_to_poses, trajectory_to_plan
+
+    _t, path = _deserialize(rec, "/plan/path")[-1]
+    _plan_id, poses = path_to_poses(path)
+    _t, traj = _deserialize(rec, "/plan/control")[-1]
+    plan = trajectory_to_plan(traj, scene=scene)
+    assert len(plan.steps) == len(poses) >= 2
+    px, py, _pth = poses[-1][1]
+    assert math.hypot(px - gx, py - gy) <= scene.goal.tolerance.position + 1e-6
+
+    # 4. perception on the replay reproduces the recorded scene states
+    recorded = _frames(rec, scene)
+    assert len(recorded) > MIN_MATCHED_FRAMES
+    replayed = _frames(Recording(_replay_perception(processes, run_mcap, out, bringup_args)), scene)
+    common = sorted(set(recorded) & set(replayed))
+    assert len(common) >= max(MIN_MATCHED_FRAMES, MIN_MATCHED_FRACTION * len(recorded)), \
+        f"{len(common)} matched image stamps of {len(recorded)} recorded, {len(replayed)} replayed"
+    pairs, bad, exact = 0, [], 0
+    for stamp in common:
+        for name in set(recorded[stamp]) & set(replayed[stamp]):
+            (ax, ay, ath), (bx, by, bth) = recorded[stamp][name], replayed[stamp][name]
+            d, a = math.hypot(ax - bx, ay - by), _angle_deg(ath, bth)
+            pairs += 1
+            exact += d == 0.0 and a == 0.0
+            if d > POSE_TOL_M or a > POSE_TOL_DEG:
+                bad.append((stamp, name, round(d * 1e3, 3), round(a, 3)))
+    assert pairs >= len(common), f"{pairs} (frame, body) pairs in {len(common)} frames"
+    assert len(bad) <= (1 - POSE_OK_FRACTION) * pairs, f"{len(bad)} of {pairs} off (stamp, body, mm, deg): {bad[:20]}"
+    assert exact >= EXACT_FRACTION * pairs, f"only {exact} of {pairs} (frame, body) poses bit-identical"
