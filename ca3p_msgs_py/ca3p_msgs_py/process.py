@@ -168,15 +168,25 @@ def start_node(command: str | list[str], *, name: str, env: dict | None = None, 
     return NodeProcess(argv, name=name, env=child_env, log_path=log_path)
 
 
-def _lock_held(path: Path) -> bool:
-    """True when some process holds a ``flock`` on ``path`` (how Fast DDS marks a live file)."""
+def lock_held(path: Path) -> bool:
+    """True when some process holds a ``flock`` on ``path`` (how Fast DDS marks a live file).
+
+    False when the file is free or gone; the file is never created.
+    """
     try:
-        with open(path, "ab") as fd:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            fcntl.flock(fd, fcntl.LOCK_UN)
+        fd = os.open(path, os.O_RDWR)
+    except FileNotFoundError:
         return False
     except OSError:
         return True
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        return False
+    except OSError:
+        return True
+    finally:
+        os.close(fd)
 
 
 def clean_shared_memory(only_unlocked: bool = True, min_age_s: float = 2.0, shm_dir: Path = SHM_DIR) -> list[Path]:
@@ -205,7 +215,7 @@ def clean_shared_memory(only_unlocked: bool = True, min_age_s: float = 2.0, shm_
                     continue
             except FileNotFoundError:
                 continue
-            if _lock_held(lock):
+            if lock_held(lock):
                 continue
         base = entry[:-3]
         victims = [shm_dir / base, lock]

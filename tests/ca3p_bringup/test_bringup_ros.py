@@ -4,7 +4,6 @@ Each run starts the sim (camera off, so it is quick) and the planner only; the f
 (with perception and controller) is the lead's end-to-end test.
 """
 
-import fcntl
 import json
 import os
 import re
@@ -16,7 +15,7 @@ from pathlib import Path
 import pytest
 import yaml
 from ca3p_bringup.bag_reader import Recording
-from ca3p_msgs_py.process import resolve_executable
+from ca3p_msgs_py.process import lock_held, resolve_executable
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -27,18 +26,6 @@ BASE = ["--nodes", "sim,planner", "--camera-rate", "0", "--time-limit", "600", "
 
 def _shm_locks() -> set[str]:
     return {p.name for p in SHM.glob("fastrtps_*_el")} if SHM.is_dir() else set()
-
-
-def _lock_held(path: Path) -> bool:
-    try:
-        with open(path, "ab") as fd:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            fcntl.flock(fd, fcntl.LOCK_UN)
-        return False
-    except FileNotFoundError:
-        return True  # gone: not left behind
-    except OSError:
-        return True
 
 
 def _start_bringup(processes, out: Path, *extra: str):
@@ -63,7 +50,7 @@ def _assert_nothing_left(bringup, pids: dict[str, int], shm_before: set[str]) ->
     for pid in pids.values():
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)
-    stale = [n for n in _shm_locks() - shm_before if not _lock_held(SHM / n)]
+    stale = [n for n in _shm_locks() - shm_before if (SHM / n).exists() and not lock_held(SHM / n)]
     assert not stale, f"unlocked shared-memory segments left: {stale}"
 
 
