@@ -20,6 +20,7 @@ cleaned, and :meth:`ProcessGroup.logs` gives each process's log for a failure me
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 from .plan import Plan, PlanStep
@@ -69,6 +70,16 @@ class ProcessGroup:
 
     def __exit__(self, *exc) -> None:
         self.stop_all()
+
+
+def spin_until(executor, predicate, timeout: float) -> bool:
+    """Spin ``executor`` in 20 ms slices until ``predicate()`` holds or ``timeout`` (wall s) passes."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.02)
+        if predicate():
+            return True
+    return predicate()
 
 
 def cdr_round_trip(msg):

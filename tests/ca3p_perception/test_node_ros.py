@@ -7,17 +7,9 @@ import time
 
 import numpy as np
 import pytest
+from ca3p_msgs_py.testing import spin_until
 
 pytestmark = pytest.mark.ros
-
-
-def _wait(executor, predicate, timeout: float) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.02)
-        if predicate():
-            return True
-    return predicate()
 
 
 def test_perceived_scene_matches_sim_ground_truth(tmp_path):
@@ -68,8 +60,8 @@ def test_perceived_scene_matches_sim_ground_truth(tmp_path):
                     return st.message
             return f"no perception status; {len(got['image'])} images, {len(got['state'])} states"
 
-        assert _wait(ex, complete, 60.0), (last_status(), per.log_text()[-2000:], sim.log_text()[-1000:])
-        assert _wait(ex, lambda: len(got["state"]) >= 5 and got["debug"] and got["image"], 60.0), (
+        assert spin_until(ex, complete, 60.0), (last_status(), per.log_text()[-2000:], sim.log_text()[-1000:])
+        assert spin_until(ex, lambda: len(got["state"]) >= 5 and got["debug"] and got["image"], 60.0), (
             f"{len(got['state'])} states, {len(got['debug'])} debug and {len(got['image'])} camera images received",
             per.log_text()[-2000:])
         assert sim.poll() is None and per.poll() is None
@@ -92,7 +84,7 @@ def test_perceived_scene_matches_sim_ground_truth(tmp_path):
         stamps = {time_to_ns(mk.header.stamp) for mk in state.markers}
         # this test's own image subscription is best effort, KEEP_LAST 1: spin on until it has seen an
         # image at least as new as the state; then every stamp must be one the sim's images carried
-        _wait(ex, lambda: got["image"] and max(got["image"]) >= max(stamps), 10.0)
+        spin_until(ex, lambda: got["image"] and max(got["image"]) >= max(stamps), 10.0)
         image_stamps = set(got["image"])
         assert stamps and max(stamps) <= max(image_stamps) and stamps & image_stamps
         st = next(find_status(d, STATUS_NAME) for d in reversed(got["diag"]) if find_status(d, STATUS_NAME))
@@ -135,7 +127,7 @@ def test_node_reports_and_skips_bad_camera_info_corrupt_images_and_keeps_running
         node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, diags.append, qos_for(names.DIAGNOSTICS))
         img_pub = node.create_publisher(Image, names.CAMERA_IMAGE, qos_for(names.CAMERA_IMAGE))
         info_pub = node.create_publisher(CameraInfo, names.CAMERA_INFO, qos_for(names.CAMERA_INFO))
-        assert _wait(ex, lambda: img_pub.get_subscription_count() > 0 and info_pub.get_subscription_count() > 0,
+        assert spin_until(ex, lambda: img_pub.get_subscription_count() > 0 and info_pub.get_subscription_count() > 0,
                      20.0), per.log_text()
 
         def image(stamp_s: int, data: bytes, w=64, h=48):
@@ -158,7 +150,7 @@ def test_node_reports_and_skips_bad_camera_info_corrupt_images_and_keeps_running
             end = time.monotonic() + 10.0
             while time.monotonic() < end:
                 msg_fn()
-                if _wait(ex, lambda: any(text in st.message for st in statuses_for(stamp_s)), 0.3):
+                if spin_until(ex, lambda: any(text in st.message for st in statuses_for(stamp_s)), 0.3):
                     return next(st for st in statuses_for(stamp_s) if text in st.message)
             sts = statuses_for(stamp_s)
             return sts[-1] if sts else None

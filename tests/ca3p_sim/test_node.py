@@ -3,24 +3,15 @@
 from __future__ import annotations
 
 import pkgutil
-import time
 
 import numpy as np
 import pytest
+from ca3p_msgs_py.testing import spin_until
 
 pytestmark = pytest.mark.ros
 
 CAMERA_RATE = 10.0  # Hz of sim time
 PERIOD = 0.04  # lockstep_period (s)
-
-
-def _wait(executor, predicate, timeout: float) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.02)
-        if predicate():
-            return True
-    return predicate()
 
 
 def test_sim_node_clock_camera_command_and_watchdog(tmp_path):
@@ -68,9 +59,9 @@ def test_sim_node_clock_camera_command_and_watchdog(tmp_path):
         cmd = node.create_publisher(TwistStamped, names.PUSHER_COMMAND, qos_for(names.PUSHER_COMMAND))
 
         # before the first command the lockstep sim runs freely: the clock advances, images come
-        assert _wait(ex, lambda: len(got["image"]) >= 8 and got["clock"] and got["clock"][-1] > 1.0, 60.0), \
+        assert spin_until(ex, lambda: len(got["image"]) >= 8 and got["clock"] and got["clock"][-1] > 1.0, 60.0), \
             proc.log_text()[-3000:]
-        assert _wait(ex, lambda: got["pose"] and got["tip"] and got["truth"] and got["joints"] and got["info"], 10.0)
+        assert spin_until(ex, lambda: all(got[k] for k in ("pose", "tip", "truth", "joints", "info")), 10.0)
         if pkgutil.get_loader("eglRenderer") is not None:  # EGL renders from the node's loop thread
             assert "renderer egl" in proc.log_text()
         clock = np.array(got["clock"])
@@ -88,33 +79,33 @@ def test_sim_node_clock_camera_command_and_watchdog(tmp_path):
         assert {m.text for m in got["truth"][-1].markers} == {"target", "box_1", "box_2", "box_3"}
 
         # commands: each allows PERIOD s of sim time; 50 of them at 0.05 m/s move the tip 0.1 m
-        assert _wait(ex, lambda: cmd.get_subscription_count() > 0, 10.0)
+        assert spin_until(ex, lambda: cmd.get_subscription_count() > 0, 10.0)
         tip0 = np.array(got["tip"][-1][1:])
         for _ in range(50):
             t_before = got["clock"][-1]
             cmd.publish(twist_command((0.05, 0.0, 0.0), stamp_ns=int(t_before * 1e9)))
-            _wait(ex, lambda t=t_before: got["clock"][-1] >= t + PERIOD - 1e-6, 0.4)
+            spin_until(ex, lambda t=t_before: got["clock"][-1] >= t + PERIOD - 1e-6, 0.4)
         t_cmd = got["clock"][-1]
-        _wait(ex, lambda: got["tip"][-1][0] >= t_cmd - 0.02, 5.0)
+        spin_until(ex, lambda: got["tip"][-1][0] >= t_cmd - 0.02, 5.0)
         moved = np.array(got["tip"][-1][1:]) - tip0
         assert moved[0] == pytest.approx(0.05 * 50 * PERIOD, abs=0.01)
         assert abs(moved[1]) < 2e-3 and abs(moved[2]) < 2e-3
 
         # silence: lockstep goes on after 0.5 s wall; the watchdog (0.2 s sim) has stopped the arm
-        assert _wait(ex, lambda: got["clock"][-1] > t_cmd + 1.0, 30.0), proc.log_text()[-3000:]
-        _wait(ex, lambda: got["tip"][-1][0] > t_cmd + 0.6, 10.0)
+        assert spin_until(ex, lambda: got["clock"][-1] > t_cmd + 1.0, 30.0), proc.log_text()[-3000:]
+        spin_until(ex, lambda: got["tip"][-1][0] > t_cmd + 0.6, 10.0)
         tip_a = np.array(got["tip"][-1][1:])
         t_a = got["tip"][-1][0]
-        assert _wait(ex, lambda: got["tip"][-1][0] > t_a + 0.5, 30.0)
+        assert spin_until(ex, lambda: got["tip"][-1][0] > t_a + 0.5, 30.0)
         assert np.linalg.norm(np.array(got["tip"][-1][1:]) - tip_a) < 1e-4
 
         # reset: the tip is back home
         client = node.create_client(Trigger, names.SIM_RESET)
         assert client.wait_for_service(timeout_sec=10.0)
         future = client.call_async(Trigger.Request())
-        assert _wait(ex, future.done, 15.0) and future.result().success
+        assert spin_until(ex, future.done, 15.0) and future.result().success
         t_reset = got["clock"][-1]
-        assert _wait(ex, lambda: got["tip"][-1][0] > t_reset + 0.1, 30.0)
+        assert spin_until(ex, lambda: got["tip"][-1][0] > t_reset + 0.1, 30.0)
         assert np.linalg.norm(np.array(got["tip"][-1][1:]) - tip0) < 1e-3
         assert proc.poll() is None, proc.log_text()[-3000:]
     finally:
