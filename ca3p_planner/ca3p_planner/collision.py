@@ -218,7 +218,8 @@ class ContactManifold:
 
     ``points`` (k, 2): one (vertex-edge) or two (edge-edge) points; ``normal`` (2,): unit normal from P
     towards Q (the direction Q is pushed); ``gaps`` (k,): separation of each point from the reference
-    edge along ``normal`` (negative when penetrating); ``kind``: ``'vertex_edge'`` or ``'edge_edge'``.
+    edge along ``normal`` (negative when penetrating); ``kind``: ``'vertex_edge'``, ``'edge_edge'`` or
+    ``'vertex_vertex'`` (separated, nearest points at corners: the normal joins them).
     """
 
     points: np.ndarray
@@ -272,7 +273,36 @@ def contact_manifold(p, q, parallel_tol: float = 0.1) -> ContactManifold:
                 return ContactManifold(pts, normal, (pts - a) @ n_ref, "edge_edge")
     depth = (inc - a) @ n_ref
     k = int(np.argmin(depth))
+    along = float(np.dot(inc[k] - a, u))
+    if max(sp, sq) > 0.0 and not -1e-12 <= along <= float(np.dot(e[i], u)) + 1e-12:
+        return _vertex_vertex(inc, ref, sign)
     return ContactManifold(inc[k][None, :], normal, depth[k : k + 1].copy(), "vertex_edge")
+
+
+def _closest_on_boundary(points, poly):
+    """Per point ``(P, 2)``: distance to the boundary of ``poly`` (K, 2) and the nearest boundary point."""
+    a, e = poly, np.roll(poly, -1, axis=0) - poly
+    d = points[:, None, :] - a[None]
+    t = np.clip(np.einsum("pkd,kd->pk", d, e) / np.maximum(np.einsum("kd,kd->k", e, e), _EDGE_EPS**2), 0.0, 1.0)
+    c = a[None] + t[..., None] * e[None]
+    dist = np.hypot(*(points[:, None, :] - c).transpose(2, 0, 1))
+    j = np.argmin(dist, axis=1)
+    rows = np.arange(len(points))
+    return dist[rows, j], c[rows, j]
+
+
+def _vertex_vertex(inc, ref, sign) -> ContactManifold:
+    """Separated polygons whose nearest incident vertex lies beyond the reference edge's ends: the normal
+    joins the two nearest boundary points (docs/step_model.md), the point lies on the incident polygon."""
+    d_inc, c_ref = _closest_on_boundary(inc, ref)  # incident vertices to the reference boundary
+    d_ref, c_inc = _closest_on_boundary(ref, inc)  # reference vertices to the incident boundary
+    i, j = int(np.argmin(d_inc)), int(np.argmin(d_ref))
+    if d_inc[i] <= d_ref[j]:
+        d, on_inc, on_ref = float(d_inc[i]), inc[i], c_ref[i]
+    else:
+        d, on_inc, on_ref = float(d_ref[j]), c_inc[j], ref[j]
+    normal = sign * (on_inc - on_ref) / max(d, 1e-300)
+    return ContactManifold(on_inc[None, :].copy(), normal, np.array([d]), "vertex_vertex")
 
 
 @dataclass(frozen=True, eq=False)

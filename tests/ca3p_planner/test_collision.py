@@ -131,3 +131,15 @@ def test_swept_contact_normal_overlap_and_broadphase():
     assert list(col.overlaps(SQ[None], stack)) == [True, False, False]  # touching is not overlapping
     centres, radii = col.bounding_circles(stack)
     assert list(col.circles_near(np.zeros(2), 0.05 * math.sqrt(2), centres, radii)) == [0, 1]
+
+
+def test_separated_corners_give_the_normal_joining_the_nearest_points():
+    # a square whose corner sits 1 mm + 2 mm diagonally off SQ's (+x, +y) corner: no edge faces the other
+    # body, so the normal is the corner-to-corner direction (docs/step_model.md), not an edge normal
+    rot = g.box_vertices(0.1, 0.1) @ np.array([[math.cos(0.3), math.sin(0.3)], [-math.sin(0.3), math.cos(0.3)]])
+    q = rot - rot[np.argmin(rot[:, 0] + rot[:, 1])] + [0.051, 0.052]
+    man = col.contact_manifold(SQ, q)
+    assert man.kind == "vertex_vertex"
+    assert man.gaps[0] == pytest.approx(math.hypot(0.001, 0.002), abs=1e-9)
+    assert man.normal == pytest.approx(np.array([1.0, 2.0]) / math.sqrt(5.0))
+    assert col.polygon_distance(SQ[None], q[None])[0] == pytest.approx(man.gaps[0])
