@@ -28,6 +28,7 @@ from ca3p_planner.mechanics import ROD_RADIUS, PushedBody
 from .estimator import StateEstimator
 from .mpc import FamilyMPC, MPCConfig, rod_velocity_world
 from .retime import Segment, segments_from_plan
+from .rod_motion import follow_waypoints, segment_polygon_distance
 
 
 class Phase(enum.StrEnum):
@@ -84,8 +85,15 @@ class ExecutorConfig:
     contact_loss_gap: float = 0.004  #: m
     contact_loss_time: float = 0.3  #: s
     max_obstacle_deviation: float = 0.03  #: m
-    stale_time: float = 0.5  #: s without a camera frame while pushing
+    #: s without a camera frame while pushing: the model carries the estimate this long (the rod may hide the
+    #: target's marker), then the push fails with ``stale_perception``
+    stale_time: float = 1.0
     settle_time: float = 3.0  #: s after a segment's nominal end tracking its end state (MPC) at most
+    #: s: tracking errors are measured to the nominal point nearest to the target at most this far behind the
+    #: re-timed nominal's clock (a push that falls behind the clock is not off its path; the MPC still tracks
+    #: the clock's nominal); 0: to the clock's nominal (strict trajectory tracking)
+    max_lag: float = 1.5
+    angle_weight: float = 0.07  #: m/rad, angle weight of the nearest-nominal-point search (half the diagonal)
     end_tolerance: float = 0.002  #: m to the segment's end that ends a segment (after its duration)
     end_angle_tolerance: float = 0.015  #: rad to the segment's end that ends a segment (with ``end_tolerance``)
     end_fail_position: float = 0.005  #: m; farther than this from the end after the settle time fails
@@ -149,37 +157,6 @@ def check_plan(plan: Plan, expected_plan_id: int | None, target_pose, cfg: Execu
                            f"{cfg.start_angle_tolerance} rad)")
 
 
-def segment_polygon_distance(a, b, poly) -> float:
-    """Least distance (m) between segment ``a``-``b`` (2,) and convex CCW polygon ``poly`` (N, 2); 0 if they meet."""
-    a, b, v = np.asarray(a, float), np.asarray(b, float), np.asarray(poly, float)
-    w = np.roll(v, -1, axis=0)
-    e = w - v
-
-    def inside(p):
-        return bool(np.all(e[:, 0] * (p[1] - v[:, 1]) - e[:, 1] * (p[0] - v[:, 0]) >= 0.0))
-
-    def point_seg(p, q0, q1):  # distance of points p (K, 2) to segments q0-q1 (K, 2)
-        d = q1 - q0
-        t = np.clip(np.einsum("ij,ij->i", p - q0, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-18), 0.0, 1.0)
-        return np.linalg.norm(p - (q0 + t[:, None] * d), axis=1)
-
-    if inside(a) or inside(b):
-        return 0.0
-    ab = b - a
-    den = ab[0] * e[:, 1] - ab[1] * e[:, 0]
-    r = v - a
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ta = (r[:, 0] * e[:, 1] - r[:, 1] * e[:, 0]) / den
-        te = (r[:, 0] * ab[1] - r[:, 1] * ab[0]) / den
-    if np.any((np.abs(den) > 1e-18) & (ta >= 0) & (ta <= 1) & (te >= 0) & (te <= 1)):
-        return 0.0
-    n = len(v)
-    d1 = point_seg(np.repeat(a[None], n, 0), v, w).min()
-    d2 = point_seg(np.repeat(b[None], n, 0), v, w).min()
-    d3 = point_seg(v, np.repeat(a[None], n, 0), np.repeat(b[None], n, 0)).min()
-    return float(min(d1, d2, d3))
-
-
 class PlanExecutor:
     """Executes one plan. ``start`` once, then ``tick`` at the control rate until done or failed."""
 
@@ -197,6 +174,9 @@ class PlanExecutor:
         self.failure: Failure | None = None
         self._wps: list[tuple[np.ndarray, float]] = []
         self._t_seg = 0.0
+        self._tau_ref = 0.0  # s: segment time of the nominal point nearest to the target (path following)
+        self._tau_mpc = 0.0  # s: segment time of the nominal the MPC tracks
+        self._settle_since: float | None = None  # sim s the reference reached the segment's end
         self._lost_since: float | None = None
         self._contact_start: np.ndarray | None = None
         self._start_err = (0.0, 0.0)
@@ -259,15 +239,7 @@ class PlanExecutor:
 
     def _follow(self, rod) -> np.ndarray | None:
         """Velocity towards the next waypoint (None once the list is done)."""
-        while self._wps:
-            target, speed = self._wps[0]
-            d = target - rod
-            dist = float(np.linalg.norm(d))
-            if dist <= self.cfg.waypoint_tol:
-                self._wps.pop(0)
-                continue
-            return d / dist * min(speed, dist / self.cfg.control_period)
-        return None
+        return follow_waypoints(self._wps, rod, self.cfg.waypoint_tol, self.cfg.control_period)
 
     # -- tick -----------------------------------------------------------------------------------
     def tick(self, t: float, measurement: Measurement) -> Command:
@@ -334,6 +306,7 @@ class PlanExecutor:
         cmd.gap, cmd.contact_offset = est.gap, est.s
         if est.gap <= cfg.touch_gap:
             self.phase, self._t_seg = Phase.PUSH, float(t)
+            self._tau_ref, self._tau_mpc, self._settle_since = 0.0, 0.0, None
             self._lost_since = None
             self.mpc.reset()
             x = self.estimator.mpc_state(est)
@@ -346,11 +319,31 @@ class PlanExecutor:
         _, n_w = self._face_geometry(est.pose, seg)
         cmd.velocity = np.array([*(cfg.approach_speed * n_w), self._hold_height(rod)])
 
+    def _reference_time(self, seg: Segment, x, tau_clock: float) -> float:
+        """Segment time of the nominal point nearest to the state ``x`` between the last one and the clock
+        ``tau_clock``, at most ``max_lag`` s behind the clock (the clock itself when ``max_lag`` is 0)."""
+        cfg = self.cfg
+        hi = min(tau_clock, seg.duration)
+        lo = min(max(self._tau_ref, tau_clock - cfg.max_lag), hi)
+        if cfg.max_lag <= 0.0 or hi <= lo:
+            return hi if cfg.max_lag <= 0.0 else max(lo, self._tau_ref)
+        cand = np.linspace(lo, hi, 32)
+        nom = seg.state_at(cand)
+        d = (np.hypot(x[0] - nom[:, 0], x[1] - nom[:, 1])
+             + cfg.angle_weight * np.abs(wrap_angle(x[2] - nom[:, 2])))
+        return float(cand[int(np.argmin(d))])
+
     def _tick_push(self, t, rod, est, measurement, cmd):
         cfg, seg = self.cfg, self.segments[self.segment]
-        tau = float(t) - self._t_seg
+        tau_clock = float(t) - self._t_seg
         x = self.estimator.mpc_state(est)
-        nom = seg.state_at(tau)
+        # path following: tracking errors are measured to the nominal point nearest to the target, at most
+        # ``max_lag`` s behind the clock (a push that falls behind the clock is not off its path); the MPC
+        # tracks the clock's nominal (the bound keeps ``near + max_lag`` at or past the clock)
+        near = self._tau_ref = self._reference_time(seg, x, tau_clock)
+        tau = min(tau_clock, seg.duration, near + cfg.max_lag) if cfg.max_lag > 0 else tau_clock
+        self._tau_mpc = tau
+        nom = seg.state_at(near)
         pe, ae = float(np.hypot(*(x[:2] - nom[:2]))), abs(float(wrap_angle(x[2] - nom[2])))
         cmd.position_error, cmd.angle_error, cmd.gap, cmd.contact_offset = pe, ae, est.gap, est.s
         if est.frame_age > cfg.stale_time:
@@ -364,22 +357,23 @@ class PlanExecutor:
                 return self._fail(cmd, Failure.CONTACT_LOST, f"rod {est.gap * 1e3:.1f} mm from face {seg.face}")
         else:
             self._lost_since = None
-        grace = tau < cfg.tracking_grace
+        grace = tau_clock < cfg.tracking_grace
         pmax = max(cfg.max_position_error, 1.25 * self._start_err[0]) if grace else cfg.max_position_error
         amax = max(cfg.max_angle_error, 1.25 * self._start_err[1]) if grace else cfg.max_angle_error
         if pe > pmax or ae > amax:
             return self._fail(cmd, Failure.TRACKING_ERROR, f"tracking error {pe * 1e3:.1f} mm / {ae:.3f} rad")
-        predicted = seg.obstacle_poses_at(tau)
+        predicted = seg.obstacle_poses_at(near)  # where the plan has the obstacles with the target where it is
         for name, pose in measurement.obstacles.items():
             if name in predicted:
                 dev = float(np.hypot(*(np.asarray(pose, float)[:2] - predicted[name][:2])))
                 if dev > cfg.max_obstacle_deviation:
                     return self._fail(cmd, Failure.OBSTACLE_DEVIATION, f"obstacle {name!r} {dev:.3f} m from the plan")
         if tau >= seg.duration:  # settle: the reference holds the end state until the target is there
+            self._settle_since = float(t) if self._settle_since is None else self._settle_since
             de, ea = float(np.hypot(*(x[:2] - seg.end[:2]))), abs(float(wrap_angle(x[2] - seg.end[2])))
             if de <= cfg.end_tolerance and ea <= cfg.end_angle_tolerance:
                 return self._end_segment(rod, est, cmd)
-            if tau >= seg.duration + cfg.settle_time:
+            if t - self._settle_since >= cfg.settle_time:
                 if de > cfg.end_fail_position or ea > cfg.end_fail_angle:
                     return self._fail(cmd, Failure.TRACKING_ERROR, f"segment {seg.index} ended {de * 1e3:.1f} mm / "
                                       f"{ea:.3f} rad from its end after {cfg.settle_time} s of settling")
@@ -417,8 +411,21 @@ class PlanExecutor:
         v = self._follow(rod)
         cmd.velocity = v if v is not None else np.zeros(3)
 
+    def finish_now(self, rod, pose) -> bool:
+        """End the plan early (the goal is reached): retreat off the face being pushed, then ``done``.
+
+        ``pose`` is the target's pose (scene body frame). Only while pushing or closing in; True if it took.
+        """
+        if self.phase not in (Phase.PUSH, Phase.CONTACT):
+            return False
+        self._retreat_waypoints(np.asarray(rod, float), np.asarray(pose, float), self.segments[self.segment].face)
+        self.phase = Phase.RETREAT
+        return True
+
     def nominal_state(self, t: float) -> np.ndarray | None:
-        """Nominal MPC state (X, Y, theta, s) of the current segment at sim time ``t`` while pushing."""
+        """Nominal MPC state (X, Y, theta, s) the MPC tracks while pushing (None otherwise): the one of the last
+        tick (the nominal at its clock; ``t`` unused), or the nominal at sim time ``t`` when ``max_lag`` is 0."""
         if self.phase is not Phase.PUSH:
             return None
-        return self.segments[self.segment].state_at(float(t) - self._t_seg)
+        seg = self.segments[self.segment]
+        return seg.state_at(self._tau_mpc if self.cfg.max_lag > 0 else float(t) - self._t_seg)

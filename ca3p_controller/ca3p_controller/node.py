@@ -7,7 +7,9 @@ It publishes the rod tip velocity on ``pusher/cmd_vel`` (TwistStamped, world) at
 of the node's clock (sim time under ``use_sim_time``) and one status per tick on ``/diagnostics``
 (``ca3p_controller: execution``). ``controller/stop`` (Trigger) ends the run and stops the pusher;
 ``controller/pause`` (SetBool) holds it (the plan's clock stops with it). The pusher stops when
-perception of the target or the rod pose goes stale. A run succeeds when the plan is executed and
+the rod pose goes stale, or the target's while the rod touches it. Before each /plan request the
+rod leaves the camera's line of sight to the target and the node waits for a fresh target pose
+(``clear_view``; the camera position from ``tabletop.yaml``). A run succeeds when the plan is executed and
 the target is within the scene's ``goal.execution_tolerance`` of the goal; otherwise it replans
 (bounded by ``max_replans``). Parameters and defaults: ``config/controller.yaml``.
 """
@@ -27,6 +29,7 @@ from ca3p_msgs_py.errors import CodecError, SceneError
 from ca3p_msgs_py.ros.qos import LATCHED_QOS, qos_for
 from ca3p_msgs_py.ros.spin import run_node
 from ca3p_msgs_py.scene_io import DEFAULT_SCENE, load_scene
+from ca3p_msgs_py.tabletop import load_tabletop
 from ca3p_planner.mechanics import PushedBody
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
@@ -65,12 +68,25 @@ class ControllerNode(Node):
         p("max_angle_error", 0.2, _float(0.01, 3.14, "tracking error that triggers a replan, rad"))
         p("max_obstacle_deviation", 0.03, _float(0.001, 1.0, "obstacle distance from its prediction "
                                                            "that triggers a replan, m"))
-        p("max_replans", 4, ParameterDescriptor(description="replans per run before it fails",
+        p("max_lag", 1.5, _float(0.0, 60.0, "tracking errors are measured to the nearest nominal point at most "
+                                            "this far behind the nominal's clock (0 = to the clock's), s"))
+        p("goal_stop_fraction", 0.7, _float(0.0, 1.0, "a fresh target pose within this fraction of the execution "
+                                                      "tolerance ends the plan early (0 = never)"))
+        p("max_replans", 8, ParameterDescriptor(description="replans per run before it fails",
                                                 integer_range=[IntegerRange(from_value=0, to_value=100, step=1)]))
-        p("max_plan_failures", 3, ParameterDescriptor(description="failed /plan answers per run before it fails",
+        p("max_plan_failures", 5, ParameterDescriptor(description="failed /plan answers per run before it fails",
                                                       integer_range=[IntegerRange(from_value=1, to_value=100, step=1)]))
         p("plan_timeout", 120.0, _float(1.0, 3600.0, "wait for a /plan answer before it counts as failed, s"))
-        p("stale_time", 0.5, _float(0.05, 10.0, "target measurement age that stops the pusher, s"))
+        p("stale_time", 1.0, _float(0.05, 10.0, "target measurement age that stops the pusher while it touches "
+                                                "the target (the model carries the estimate until then), s"))
+        p("clear_view", True, ParameterDescriptor(description="before each /plan request, move the rod out of "
+                                                  "the camera's view of the target and wait for a fresh pose"))
+        p("tabletop", "", ParameterDescriptor(description="tabletop.yaml path for the camera position "
+                                              "('' = the one shipped with ca3p_msgs_py)"))
+        p("view_distance", 0.1, _float(0.02, 1.0, "distance of the rod's parking spot from the target "
+                                                  "while it clears the view, m"))
+        p("view_wait", 3.0, _float(0.0, 60.0, "wait for a fresh target pose after clearing the view "
+                                              "before asking /plan anyway, s"))
         p("scene_topic", names.SCENE_STATE, ParameterDescriptor(description="scene-state MarkerArray topic"))
         p("rod_topic", names.ROD_TIP_POSE, ParameterDescriptor(description="rod tip PoseStamped topic (world)"))
         g = lambda name: self.get_parameter(name).value  # noqa: E731
@@ -80,12 +96,17 @@ class ControllerNode(Node):
                               control_period=self.period, max_position_error=float(g("max_position_error")),
                               max_angle_error=float(g("max_angle_error")),
                               max_obstacle_deviation=float(g("max_obstacle_deviation")),
-                              stale_time=float(g("stale_time")))
+                              stale_time=float(g("stale_time")), max_lag=float(g("max_lag")))
+        camera = load_tabletop(g("tabletop") or None).camera.position
         body = PushedBody.from_body(self.scene.target, self.scene.target.mass, self.scene.friction.pusher_slider)
         clear_height = max(b.height for b in self.scene.bodies)  # the rod moves over the tallest body
         self.supervisor = RunSupervisor(body, clear_height, SupervisorConfig(
             max_replans=int(g("max_replans")), max_plan_failures=int(g("max_plan_failures")),
             plan_timeout_s=float(g("plan_timeout")), stale_time_s=float(g("stale_time")), executor=ecfg,
+            clear_view=bool(g("clear_view")), camera_position=tuple(float(v) for v in camera),
+            marker_height=float(self.scene.target.height), view_distance=float(g("view_distance")),
+            view_wait_s=float(g("view_wait")), goal_stop_fraction=float(g("goal_stop_fraction")),
+            workspace=(tuple(self.scene.workspace_x), tuple(self.scene.workspace_y)),
             goal_tolerance=(self.scene.goal.execution_tolerance.position, self.scene.goal.execution_tolerance.angle)))
         self.rod: np.ndarray | None = None
         self.rod_stamp: float | None = None
@@ -262,7 +283,10 @@ class ControllerNode(Node):
 
 
 def _stop_pusher(node: ControllerNode) -> None:
-    node.cmd_pub.publish(twist_command((0.0, 0.0, 0.0), node.get_clock().now().nanoseconds))
+    """Send a last zero command, if the context still allows it: after Ctrl-C / SIGTERM rclpy has already
+    shut the context down, nothing can be published and the sim's command watchdog stops the arm."""
+    if node.context.ok():
+        node.cmd_pub.publish(twist_command((0.0, 0.0, 0.0), node.get_clock().now().nanoseconds))
 
 
 def main(argv=None) -> int:

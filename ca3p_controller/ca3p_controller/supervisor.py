@@ -6,8 +6,23 @@ by :func:`~ca3p_controller.executor.check_plan`), executes it with a
 :class:`~ca3p_controller.executor.PlanExecutor`, and asks for a new plan from the current state
 when the executor reports a failure (tracking error, contact lost, obstacle far from its
 prediction, no contact). Plan failures and replans are bounded; past the bound the run fails
-safely (pusher stopped) with the reason. Perception going stale stops the pusher (the executor's
-own check while pushing, and this supervisor's in every phase that moves the rod).
+safely (pusher stopped) with the reason. Perception of the target going stale stops the pusher
+while it touches the target (contact and push phases: the executor's own check, which lets its
+model carry the estimate for ``stale_time``, and this supervisor's); free motion goes on, since an
+untouched target does not move.
+
+Before every /plan request (the first one of a run and every replan) the supervisor *clears the
+view* when ``clear_view`` is set: it lifts the rod to the safe height (off the target, which would
+otherwise creep under a pressing rod while the plan is computed) and, if the rod hides the target's
+marker from the camera (the usual reason for a stale target: the rod pushes on the camera's side of
+the target), moves it level to a spot from which it hides nothing
+(:func:`~ca3p_controller.rod_motion.view_clearing_waypoints`), then waits until a target measurement
+taken after that arrives (at most ``view_wait_s``), so that the plan starts from a fresh pose and
+the planner's own staleness check passes.
+
+A run succeeds when the executed plan ends (rod retreated) with the target within ``goal_tolerance``;
+a fresh measurement within ``goal_stop_fraction`` of it while pushing ends the plan there (retreat,
+then the same check), since the rest of the plan could only carry the target out again.
 
 A pause holds the rod still and freezes the plan's clock: the executor runs on *execution time*
 (sim time minus the time spent paused, :meth:`RunSupervisor.exec_time`), so the nominal does not
@@ -27,11 +42,20 @@ from ca3p_msgs_py.geometry import wrap_angle
 from ca3p_msgs_py.plan import Plan
 from ca3p_planner.mechanics import PushedBody
 
-from .executor import Command, ExecutorConfig, Measurement, Phase, PlanExecutor, PlanRejected
+from .executor import (
+    Command,
+    ExecutorConfig,
+    Measurement,
+    Phase,
+    PlanExecutor,
+    PlanRejected,
+)
+from .rod_motion import follow_waypoints, view_clearing_waypoints
 
 
 class RunState(enum.StrEnum):
     IDLE = "idle"
+    CLEARING = "clearing"  # moving the rod out of the camera's view of the target, waiting for a fresh pose
     PLANNING = "planning"  # a /plan request is out
     WAITING_PLAN = "waiting_plan"  # the response came; waiting for the matching control sequence
     EXECUTING = "executing"
@@ -55,10 +79,25 @@ class SupervisorConfig:
     plan_wait_s: float = 10.0  #: s (sim) to wait for the control sequence of an answered request
     plan_timeout_s: float = 120.0  #: s (sim) to wait for a /plan answer before counting a failed request
     retry_delay_s: float = 1.0  #: s (sim) between a failed /plan request and the next one
-    stale_time_s: float = 0.5  #: s without a target measurement (or a rod pose) that stops the pusher
+    stale_time_s: float = 1.0  #: s without a target measurement that stops the pusher while it touches the target
+    rod_stale_time_s: float = 0.5  #: s without a rod pose that stops the pusher (always)
+    #: clear the camera's view of the target and wait for a fresh target pose before each /plan request
+    clear_view: bool = False
+    camera_position: tuple[float, float, float] | None = None  #: m, world; None: no occlusion check
+    marker_height: float = 0.05  #: m, height of the target's marker (its top face) above the table
+    #: ((x_lo, x_hi), (y_lo, y_hi)) m the rod's parking spot stays inside; None: anywhere
+    workspace: tuple | None = None
+    view_distance: float = 0.1  #: m from the target's centre to the rod's parking spot
+    view_wait_s: float = 3.0  #: s (sim) waited for a fresh target pose at the spot before asking anyway
+    clear_timeout_s: float = 10.0  #: s (sim) the clearing motion may take before asking anyway
     #: (position m, angle rad) the target must end within, else the executed plan counts as failed
     #: and a new one is asked for; None: the plan's end is success
     goal_tolerance: tuple[float, float] | None = None
+    #: while pushing, a fresh target measurement (at most ``goal_stop_age_s`` old) within this fraction of
+    #: ``goal_tolerance`` ends the plan early: the rod retreats and the run succeeds (the rest of the plan
+    #: could only carry the target out again); 0: never
+    goal_stop_fraction: float = 0.7
+    goal_stop_age_s: float = 0.2
     #: free motion (approach, switch, retreat) that moves the rod less than ``stuck_distance_m`` in
     #: ``stuck_time_s`` while commanded counts as blocked (an unreachable waypoint, the rod on a body)
     stuck_time_s: float = 3.0
@@ -102,6 +141,8 @@ class RunSupervisor:
         self.request_id = 0  # number of the latest /plan request
         self._requested_at: float | None = None  # sim s the outstanding request went out
         self._progress: tuple[float, np.ndarray] | None = None  # (sim s, rod) of the last free-motion progress
+        self._clear_wps: list | None = None  # waypoints of the view clearing (None: not computed yet)
+        self._clear_started = self._clear_done = None  # sim s the clearing began / the rod got to its spot
 
     # -- events -------------------------------------------------------------------------------
     def set_goal(self, goal, t: float) -> None:
@@ -113,8 +154,8 @@ class RunSupervisor:
         self.executor, self.expected_plan_id = None, None
         self.replans = self.plan_failures = self.face_switches = self.plans_executed = 0
         self.result, self.message = "", "planning"
-        self.state, self._pending_request = RunState.PLANNING, True
         self._request_not_before, self._requested_at = -np.inf, None
+        self._ask_for_plan()
         self._pauses = [[float(t), np.inf]] if self.paused else []
 
     def on_plan_answer(self, plan_id: int | None, t: float, message: str = "", request_id: int | None = None) -> None:
@@ -158,12 +199,12 @@ class RunSupervisor:
 
     def stop(self, why: str = "stop requested") -> None:
         """End the run (its result ``stopped``); the pusher stays stopped until a new goal."""
-        if self.state in (RunState.PLANNING, RunState.WAITING_PLAN, RunState.EXECUTING):
+        if self.state in (RunState.CLEARING, RunState.PLANNING, RunState.WAITING_PLAN, RunState.EXECUTING):
             self._finish(RunState.STOPPED, "stopped", why)
 
     def abort(self, why: str) -> None:
         """End the run as failed (result ``internal_error``): the caller hit a fault it cannot recover from."""
-        if self.state in (RunState.PLANNING, RunState.WAITING_PLAN, RunState.EXECUTING):
+        if self.state in (RunState.CLEARING, RunState.PLANNING, RunState.WAITING_PLAN, RunState.EXECUTING):
             self._finish(RunState.FAILED, "internal_error", why)
 
     def set_paused(self, paused: bool, t: float) -> None:
@@ -192,6 +233,11 @@ class RunSupervisor:
         for f in frames:
             if self.last_target is None or f.stamp >= self.last_target.stamp:
                 self.last_target = f
+        if self.state is RunState.CLEARING:
+            if rod_stamp is not None and t - rod_stamp > self.cfg.rod_stale_time_s:
+                self.message = f"rod pose not measured for {t - rod_stamp:.2f} s: pusher stopped"
+                return out
+            return self._tick_clearing(t, np.asarray(rod, float), out)
         if self._pending_request and t >= self._request_not_before:
             return self._send_request(t, out)
         if (self.state is RunState.PLANNING and self._requested_at is not None
@@ -205,7 +251,7 @@ class RunSupervisor:
             return out
         if self.state is not RunState.EXECUTING or self.paused:
             return out
-        if rod_stamp is not None and t - rod_stamp > self.cfg.stale_time_s:
+        if rod_stamp is not None and t - rod_stamp > self.cfg.rod_stale_time_s:
             self.message = f"rod pose not measured for {t - rod_stamp:.2f} s: pusher stopped"
             return out
         stale = last_target_stamp is None or t - last_target_stamp > self.cfg.stale_time_s
@@ -215,6 +261,10 @@ class RunSupervisor:
         if cmd.segment != self._segment:
             self._segment = cmd.segment
             self.face_switches += 1
+        if cmd.phase is Phase.PUSH and self._at_goal(t):
+            self.executor.finish_now(rod, self.last_target.pose)
+            self.message = "the target is at the goal: retreating"
+            cmd.phase, cmd.velocity = self.executor.phase, np.zeros(3)
         if cmd.phase is Phase.DONE:
             miss = self._goal_miss()
             if miss:
@@ -223,7 +273,7 @@ class RunSupervisor:
                 self._finish(RunState.SUCCEEDED, "success", "plan executed")
         elif cmd.phase is Phase.FAILED:
             self._execution_failed(f"{cmd.failure}: {cmd.message}")
-        elif stale:
+        elif stale and cmd.phase in (Phase.CONTACT, Phase.PUSH):
             age = "ever" if last_target_stamp is None else f"for {t - last_target_stamp:.2f} s"
             self.message = f"target not measured {age}: pusher stopped"
         else:
@@ -235,6 +285,47 @@ class RunSupervisor:
         return out
 
     # -- internals ------------------------------------------------------------------------------
+    def _ask_for_plan(self) -> None:
+        """Go for a /plan request: first clear the view when configured, else at once."""
+        if self.cfg.clear_view:
+            self.state, self._pending_request = RunState.CLEARING, False
+            self._clear_wps, self._clear_started, self._clear_done = None, None, None
+        else:
+            self.state, self._pending_request = RunState.PLANNING, True
+
+    def _tick_clearing(self, t: float, rod: np.ndarray, out: Tick) -> Tick:
+        """Move the rod out of the camera's line of sight to the target, then wait for a fresh target pose."""
+        cfg = self.cfg
+        if self._clear_wps is None:
+            self._clear_started = float(t)
+            p = self.last_target.pose if self.last_target is not None else None
+            self._clear_wps = view_clearing_waypoints(
+                rod, None if p is None else (p[0], p[1], cfg.marker_height), cfg.camera_position,
+                self.object_height + cfg.executor.clearance, cfg.executor.free_speed, cfg.workspace,
+                cfg.view_distance)
+            what = ("lifting the rod off the bodies and out of the camera's view of the target" if self._clear_wps
+                    else "waiting for a fresh target pose")
+            self.message = f"{self.message}; {what}" if self.message else what
+        if self.paused:
+            return out
+        if t - self._clear_started > cfg.clear_timeout_s:
+            self._clear_wps = []
+        v = follow_waypoints(self._clear_wps, rod, cfg.executor.waypoint_tol, cfg.executor.control_period)
+        if v is not None:
+            out.velocity = v
+            return out
+        if self._clear_done is None:
+            self._clear_done = float(t)
+            self.message = "waiting for a fresh target pose"
+        fresh = self.last_target is not None and self.last_target.stamp >= self._clear_done
+        if fresh or t - self._clear_done > cfg.view_wait_s:
+            self.state, self._pending_request = RunState.PLANNING, True
+            self.message = "planning" if fresh else (f"no fresh target pose within {cfg.view_wait_s} s; "
+                                                     "planning anyway")
+            if t >= self._request_not_before:
+                return self._send_request(t, out)
+        return out
+
     def _send_request(self, t: float, out: Tick) -> Tick:
         self.request_id += 1
         self._pending_request, self._requested_at = False, float(t)
@@ -257,6 +348,18 @@ class RunSupervisor:
                                f"at {np.round(rod, 4).tolist()}")
         return True
 
+    def _at_goal(self, t: float) -> bool:
+        """True when a fresh target measurement lies within ``goal_stop_fraction`` of the goal tolerance."""
+        cfg = self.cfg
+        if cfg.goal_tolerance is None or cfg.goal_stop_fraction <= 0 or self.last_target is None or self.goal is None:
+            return False
+        if t - self.last_target.stamp > cfg.goal_stop_age_s:
+            return False
+        p, g = np.asarray(self.last_target.pose, float), np.asarray(self.goal, float)
+        dp, da = float(np.hypot(*(p[:2] - g[:2]))), abs(float(wrap_angle(p[2] - g[2])))
+        k = cfg.goal_stop_fraction
+        return dp <= k * cfg.goal_tolerance[0] and da <= k * cfg.goal_tolerance[1]
+
     def _goal_miss(self) -> str:
         """Why the executed plan missed the goal ("" when it did not, or when there is nothing to check)."""
         if self.cfg.goal_tolerance is None or self.last_target is None or self.goal is None:
@@ -274,7 +377,7 @@ class RunSupervisor:
         if self.replans >= self.cfg.max_replans:
             return self._finish(RunState.FAILED, "replan_limit", f"{why}; {self.replans} replans used")
         self.replans += 1
-        self.state, self._pending_request = RunState.PLANNING, True
+        self._ask_for_plan()
         self.message = f"{why}; replanning ({self.replans}/{self.cfg.max_replans})"
 
     def _finish(self, state: RunState, result: str, message: str) -> None:

@@ -296,7 +296,12 @@ def test_the_node_refuses_goals_it_cannot_reach_with_a_clear_reason():
         assert "frame" in errors[-1]
         assert node.supervisor.state is RunState.IDLE and len(errors) == 3
         node.on_goal(pose_stamped(GOAL))
-        assert node.supervisor.state is RunState.PLANNING and node.supervisor.goal == pytest.approx(GOAL)
+        # a run starts by clearing the camera's view of the target (tabletop.yaml's camera), then asks /plan
+        assert node.supervisor.state is RunState.CLEARING and node.supervisor.goal == pytest.approx(GOAL)
+        from ca3p_msgs_py.tabletop import load_tabletop
+        cfg = node.supervisor.cfg
+        assert cfg.clear_view and cfg.camera_position == pytest.approx(tuple(load_tabletop().camera.position))
+        assert cfg.stale_time_s == cfg.executor.stale_time == 1.0 and cfg.executor.max_lag == 1.5
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)

@@ -59,7 +59,8 @@ def test_executor_refuses_a_plan_that_is_not_its_own():
 
 def test_straight_push_from_a_1cm_offset_converges_in_the_bench_plant():
     case = Case("offset 1cm", straight_plan(BODY, 0.2), (0.0, 0.01, 0.0))
-    r = run_case(BODY, HEIGHT, case, PlantConfig(mu_scale=0.8, c_scale=1.2, seed=1), _cfg())
+    # the bench measures convergence to the nominal by its clock: strict trajectory tracking (no lag allowed)
+    r = run_case(BODY, HEIGHT, case, PlantConfig(mu_scale=0.8, c_scale=1.2, seed=1), _cfg(max_lag=0.0))
     assert r["outcome"] == "done", r
     assert r["converged_s"] is not None and r["converged_s"] < 3.5, r
     assert r["final_position_mm"] < 2.0 and r["final_angle_deg"] < 1.0, r
@@ -286,7 +287,7 @@ def test_target_short_of_its_end_is_pushed_there_before_the_segment_ends():
 
 def test_segment_polygon_distance():
     sq = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
-    from ca3p_controller.executor import segment_polygon_distance as d
+    from ca3p_controller.rod_motion import segment_polygon_distance as d
     assert d([2, 0.5], [3, 0.5], sq) == pytest.approx(1.0)
     assert d([-1, 0.5], [2, 0.5], sq) == 0.0  # crosses
     assert d([0.5, 0.5], [3, 3], sq) == 0.0  # starts inside
@@ -320,3 +321,33 @@ def test_approach_shortcut_that_would_clip_the_corner_lifts_instead():
     ex2 = _executor(plan)
     ex2.start(0.0, pose, np.array([0.0545, 0.17, 0.02]))
     assert len(ex2._wps) == 1
+
+
+@pytest.mark.parametrize("max_lag, fails", [(0.0, True), (1.5, False)])
+def test_a_push_that_falls_behind_the_nominals_clock_follows_the_path_instead_of_failing(max_lag, fails):
+    """The re-timed nominal runs at the push speed; a target that moves slower (sliding contact, a body in
+    the way: here the plant is held still for 0.7 s, 35 mm of nominal) is behind the clock, not off the path.
+    Path following tracks the nearest nominal point (at most ``max_lag`` behind); strict tracking fails."""
+    ex, plant = _setup(straight_plan(BODY, 0.2), _cfg(max_lag=max_lag))
+    held = []
+
+    def hold(t, ex):
+        if ex.phase is Phase.PUSH and t - ex._t_seg > 1.0 and not held:
+            held.append(t)
+        return {}
+    t, cmd = 0.0, None
+    while t < 20.0:
+        cmd = ex.tick(t, Measurement(rod=plant.rod_position(), frames=plant.frames(), obstacles=hold(t, ex)))
+        if cmd.phase in (Phase.DONE, Phase.FAILED):
+            break
+        frozen = held and t - held[0] < 0.7
+        plant.step(np.zeros(3) if frozen else cmd.velocity, ex.cfg.control_period)
+        t += ex.cfg.control_period
+    assert held
+    if fails:
+        assert cmd.phase is Phase.FAILED and cmd.failure is Failure.TRACKING_ERROR, cmd
+    else:
+        assert cmd.phase is Phase.DONE, cmd
+        goal = np.asarray(ex.plan.steps[-1].pose, float)
+        assert np.hypot(*(plant.pose[:2] - goal[:2])) < 0.005
+

@@ -11,8 +11,9 @@ import dataclasses
 import numpy as np
 import pytest
 from ca3p_controller.bench import box_body, straight_plan
-from ca3p_controller.executor import Phase
+from ca3p_controller.executor import ExecutorConfig, Phase
 from ca3p_controller.plant import BenchPlant, PlantConfig
+from ca3p_controller.rod_motion import rod_hides_point
 from ca3p_controller.supervisor import Frame, RunState, RunSupervisor, SupervisorConfig
 
 BODY, HEIGHT = box_body("paper_scene4")
@@ -144,32 +145,85 @@ def test_a_request_that_gets_no_answer_times_out_and_counts_as_a_failure():
     assert loop.requests == [1, 2]
 
 
-def test_stale_perception_stops_the_pusher_and_the_push_asks_for_a_new_plan():
-    loop = _started(SupervisorConfig(stale_time_s=0.2))  # the executor's own limit stays 0.5 s
+def test_a_short_loss_of_the_target_is_bridged_then_the_push_stops_and_asks_for_a_new_plan():
+    """The rod hides the marker while pushing: the model carries the estimate for ``stale_time``, then stop."""
+    loop = _started(SupervisorConfig(stale_time_s=1.0, executor=ExecutorConfig(stale_time=1.0)))
     assert loop.answer()
     loop.run_until(lambda o: o.command is not None and o.command.phase is Phase.PUSH, 8.0)
     moving = loop.run_until(lambda o: np.linalg.norm(o.velocity[:2]) > 0.01, 2.0)
     assert moving.command.phase is Phase.PUSH
     loop.camera_on = False  # the camera goes dark while pushing
-    t_dark, last = loop.t, loop.last_stamp
-    out = loop.run_until(lambda o: np.all(o.velocity == 0.0), 2.0)
-    assert out.command.phase is Phase.PUSH and np.linalg.norm(out.command.velocity) > 0.01  # the MPC would push
-    assert loop.t - DT - last == pytest.approx(0.2, abs=DT + 1e-9) and loop.t - t_dark < 0.4
-    assert "pusher stopped" in loop.sup.message
-    out = loop.run_until(lambda o: o.request_plan, 2.0)  # the executor's own check fails the push: replan
+    last, pushed = loop.last_stamp, []
+    out = loop.run_until(lambda o: not pushed.append(o) and np.all(o.velocity == 0.0), 3.0)
+    assert all(np.linalg.norm(o.velocity[:2]) > 0.01 and o.command.phase is Phase.PUSH for o in pushed[:-1])
+    assert loop.t - DT - last == pytest.approx(1.0, abs=DT + 1e-9)  # stopped once the target is 1 s stale
     assert loop.sup.replans == 1 and "stale_perception" in loop.sup.message
-    assert np.all(out.velocity == 0.0) and loop.t - DT - last > 0.5 - 1e-9
+    assert out.request_plan or loop.run_until(lambda o: o.request_plan, 1.0)
 
 
-def test_stale_perception_also_holds_the_free_approach():
+def test_free_motion_goes_on_while_the_target_is_stale_but_contact_does_not():
     loop = _started()
     assert loop.answer()
     assert np.linalg.norm(loop.tick().velocity) > 0.01  # approaching
     loop.camera_on = False
-    loop.last_stamp = loop.t - 1.0  # the last target measurement is 1 s old
+    loop.last_stamp = loop.t - 2.0  # the last target measurement is 2 s old: the untouched target cannot move
     out = loop.tick()
-    assert out.command.phase is Phase.APPROACH and np.all(out.velocity == 0.0)
+    assert out.command.phase is Phase.APPROACH and np.linalg.norm(out.velocity) > 0.01
+    out = loop.run_until(lambda o: o.command.phase is not Phase.APPROACH, 8.0)
+    assert out.command.phase is Phase.CONTACT and np.all(out.velocity == 0.0)
     assert "target not measured for" in loop.sup.message
+
+
+CAMERA = (0.25, 0.80, 0.72)  # tabletop.yaml's camera: on the +y side of the table, looking down at it
+
+
+def test_a_replan_first_takes_the_rod_out_of_the_cameras_view_and_waits_for_a_fresh_pose():
+    """The root cause of stale replans: the rod, stopped on the camera's side of the target, hides its marker."""
+    cfg = SupervisorConfig(clear_view=True, camera_position=CAMERA, marker_height=HEIGHT,
+                           workspace=((0.0, 0.5), (0.0, 0.5)))
+    sup = RunSupervisor(BODY, HEIGHT, cfg)
+    target = (0.25, 0.2, 0.0)
+    rod = np.array([0.25, 0.26, 0.02])  # between the target and the camera: it hides the marker
+    assert rod_hides_point(rod, (0.25, 0.2, HEIGHT), CAMERA)
+    sup.tick(-0.5, rod, [Frame(-0.6, target)], {}, -0.6)  # the last view of the target, before the rod hid it
+    sup.set_goal((0.25, 0.45, 0.0), 0.0)
+    t, frame_t, requests, path = 0.0, 0.0, [], [rod.copy()]
+    for _ in range(400):
+        frames = [] if rod_hides_point(rod, (0.25, 0.2, HEIGHT), CAMERA) or t < frame_t + 0.066 else \
+            [Frame(t - 0.03, target)]  # 15 Hz camera, 30 ms latency, blind while the rod hides the marker
+        frame_t = frames[0].stamp + 0.03 if frames else frame_t
+        out = sup.tick(t, rod, frames, {}, frame_t - 0.03 if frame_t else None)
+        if out.request_plan:
+            requests.append(t)
+            break
+        assert sup.state is RunState.CLEARING and sup.phase == "clearing"
+        rod = rod + out.velocity * DT
+        path.append(rod.copy())
+        t += DT
+    assert requests, sup.message
+    path = np.array(path)
+    assert path[:, 2].max() >= HEIGHT + cfg.executor.clearance - 1e-3  # lifted over the bodies first
+    low = path[:, 2] < HEIGHT + cfg.executor.clearance - 1e-3
+    assert np.hypot(path[low, 0] - 0.25, path[low, 1] - 0.26).max() < 1e-3  # straight up, then level
+    assert not rod_hides_point(rod, (0.25, 0.2, HEIGHT), CAMERA)
+    assert np.hypot(rod[0] - 0.25, rod[1] - 0.2) == pytest.approx(cfg.view_distance, abs=1e-3)
+    assert 0.0 <= rod[0] <= 0.5 and 0.0 <= rod[1] <= 0.5
+    assert sup.last_target.stamp >= sup._clear_done  # the request waited for a pose taken after the clearing
+
+
+def test_with_the_view_clear_the_request_waits_only_for_the_next_frame_and_not_forever():
+    cfg = SupervisorConfig(clear_view=True, camera_position=CAMERA, marker_height=HEIGHT, view_wait_s=0.5)
+    sup = RunSupervisor(BODY, HEIGHT, cfg)
+    rod = np.array([0.25, 0.0, 0.13])  # the home pose, behind the target: nothing to clear
+    sup.set_goal((0.25, 0.45, 0.0), 0.0)
+    out = sup.tick(0.0, rod, [Frame(-0.1, (0.25, 0.2, 0.0))], {}, -0.1)
+    assert not out.request_plan and np.all(out.velocity == 0.0)  # the frame is older than the check
+    out = sup.tick(0.04, rod, [Frame(0.01, (0.25, 0.2, 0.0))], {}, 0.01)
+    assert out.request_plan and sup.message == "planning"
+    sup2 = RunSupervisor(BODY, HEIGHT, cfg)  # no camera frame at all: ask anyway after view_wait_s
+    sup2.set_goal((0.25, 0.45, 0.0), 0.0)
+    ts = [k * DT for k in range(40) if sup2.tick(k * DT, rod, [], {}, None).request_plan]
+    assert ts and ts[0] == pytest.approx(0.5, abs=2 * DT) and "planning anyway" in sup2.message
 
 
 def test_stop_ends_the_run_and_keeps_the_pusher_stopped():
@@ -261,3 +315,32 @@ def test_free_motion_that_does_not_move_the_rod_fails_and_replans():
     assert loop.t == pytest.approx(1.0 + 2 * DT, abs=2 * DT)
     assert np.all(outs[-1].velocity == 0.0) and loop.sup.state is RunState.PLANNING and loop.sup.replans == 1
     assert "rod blocked in approach" in loop.sup.message
+
+
+def test_clearing_lifts_a_low_rod_straight_up_even_when_it_hides_nothing():
+    """A rod left pressing on a face makes the body creep while the plan is computed: lift it off first."""
+    from ca3p_controller.rod_motion import view_clearing_waypoints
+
+    behind = view_clearing_waypoints((0.25, 0.1, 0.02), (0.25, 0.2, HEIGHT), CAMERA, 0.08, 0.1)
+    assert len(behind) == 1 and np.allclose(behind[0][0], [0.25, 0.1, 0.08]) and behind[0][1] == 0.1
+    assert view_clearing_waypoints((0.25, 0.1, 0.13), (0.25, 0.2, HEIGHT), CAMERA, 0.08, 0.1) == []
+    assert len(view_clearing_waypoints((0.25, 0.1, 0.02), None, None, 0.08, 0.1)) == 1  # no camera known
+
+
+def test_a_target_at_the_goal_mid_plan_ends_the_plan_with_a_retreat_and_succeeds():
+    """The rest of the plan could only carry the target out of the goal again: stop there."""
+    cfg = SupervisorConfig(goal_tolerance=(0.01, 0.1))
+    loop = Loop(_plan(), cfg)
+    end = np.asarray(loop.plan.steps[-1].pose, float)
+    start = np.asarray(loop.plan.steps[0].pose, float)
+    goal = start + 0.5 * (end - start)  # half way along the plan
+    loop.sup.set_goal(goal, loop.t)
+    assert loop.tick().request_plan and loop.answer()
+    phases = []
+    loop.run_until(lambda o: not phases.append(o.command.phase if o.command else None)
+                   and loop.sup.state is not RunState.EXECUTING, 20.0)
+    assert loop.sup.state is RunState.SUCCEEDED and loop.sup.result == "success", loop.sup.message
+    assert Phase.RETREAT in phases and phases.index(Phase.RETREAT) > phases.index(Phase.PUSH)
+    pose = loop.plant.pose
+    assert np.hypot(*(pose[:2] - goal[:2])) < 0.01  # stopped near the goal, not carried on to the plan's end
+    assert np.hypot(*(pose[:2] - end[:2])) > 0.03
