@@ -1,10 +1,11 @@
 """``ca3p-mpc-bench``: MPC solve times and closed-loop tracking against a plant that is not the model.
 
-Run: ``ca3p-mpc-bench [--json PATH] [--plan PLAN.json] [--quick]``. BLAS threads are pinned to 1 before
+Run: ``ca3p-mpc-bench [--json PATH] [--plan PLAN.json ...] [--no-paper] [--quick]``. BLAS threads are pinned to 1 before
 numpy loads. Prints the machine, a solve-time table (per tick: 3 warm-started QPs; reference: one cold
 OSQP set-up + solve of the same problem in the same run) and a closed-loop table (the whole executor:
 approach, contact, push, retreat) over straight, curved and paper-plan nominals, initial offsets and
-angular kicks (Moura et al.: ``dtheta = omega * 0.1 s``), for two plants (mu, c scaled 0.8/1.2 and 1.2/0.8).
+angular kicks (Moura et al.: ``dtheta = omega * 0.1 s``), for four plants (mu, c scaled by 0.8 or 1.2 each; ``--quick``:
+mu 0.8 / c 1.2 only), all with the executor's default replan thresholds; then issue 7's targets, met or not.
 """
 
 from __future__ import annotations
@@ -46,9 +47,11 @@ class Case:
     overrides: dict = field(default_factory=dict)  #: ExecutorConfig fields changed for this case
 
 
-#: Offset cases start beyond the default tracking thresholds (a real run would ask for a new plan at once);
-#: the bench raises them to see the MPC converge.
-RELAXED = {"max_position_error": 0.05, "max_angle_error": 0.5}
+#: Paper plans executed by default: (scene, planner seed), planned with ``ca3p-plan``'s defaults at bench start.
+PAPER_PLANS = (("paper_scene4", 0),)
+#: Targets of issue 7 ("Must show"): p99 solve time per tick (ms), convergence from the offsets (s, to < 2 mm and
+#: < 1 deg), curved final error (mm), kicks up to this angular speed (rad/s) without contact loss.
+TARGET_P99_MS, TARGET_CONVERGE_S, TARGET_CURVED_MM, TARGET_KICK = 10.0, 3.0, 2.0, 1.0
 
 
 def box_body(scene_name: str = "paper_scene4") -> tuple[PushedBody, float]:
@@ -112,10 +115,12 @@ def run_case(body: PushedBody, height: float, case: Case, plant_cfg: PlantConfig
         in_push = cmd.phase is Phase.PUSH
         if in_push:
             push_start = t if push_start is None else push_start
-            nom = ex.nominal_state(t)
+            nom = ex.nominal_state(t)  # the re-timed nominal by the clock
+            ref, lag = reference_state(ex, t, nom)  # the nominal point the executor tracks
             xt = plant.true.centroid_pose(plant.pose)
-            pe, ae = float(np.hypot(*(xt[:2] - nom[:2]))), abs(float(wrap_angle(xt[2] - nom[2])))
-            errs.append((t - push_start, pe, ae, cmd.segment))
+            pe, ae = float(np.hypot(*(xt[:2] - ref[:2]))), abs(float(wrap_angle(xt[2] - ref[2])))
+            pc, ac = float(np.hypot(*(xt[:2] - nom[:2]))), abs(float(wrap_angle(xt[2] - nom[2])))
+            errs.append((t - push_start, pe, ae, cmd.segment, pc, ac, lag))
             if cmd.solve_time > 0:
                 solve.append(cmd.solve_time)
                 solve_cpu.append(cmd.solve_cpu_time)
@@ -127,16 +132,17 @@ def run_case(body: PushedBody, height: float, case: Case, plant_cfg: PlantConfig
         if in_push and cmd.phase is Phase.PUSH:
             losses += plant.contact_losses - before
         t += dt
-    e = np.array(errs) if errs else np.zeros((0, 4))
+    e = np.array(errs) if errs else np.zeros((0, 7))
     first = e[e[:, 3] == 0] if len(e) else e
     if case.kicks:  # recovery: from the last kick
         first = first[first[:, 0] >= max(k[0] for k in case.kicks)] if len(first) else first
         if len(first):
             first = np.column_stack([first[:, 0] - first[0, 0], first[:, 1:]])
+    conv_clock = None
     if len(first):
         seg0_end = first[-1, 0]
-        bad = np.nonzero((first[:, 1] >= CONVERGED_POSITION) | (first[:, 2] >= CONVERGED_ANGLE))[0]
-        conv_time = 0.0 if len(bad) == 0 else (float(first[bad[-1] + 1, 0]) if bad[-1] + 1 < len(first) else None)
+        conv_time = _converged(first[:, 0], first[:, 1], first[:, 2])
+        conv_clock = _converged(first[:, 0], first[:, 4], first[:, 5])
     goal = np.asarray(plan.steps[-1].pose, float)
     fin = plant.pose
     return {
@@ -148,12 +154,32 @@ def run_case(body: PushedBody, height: float, case: Case, plant_cfg: PlantConfig
         "final_position_mm": float(np.hypot(*(fin[:2] - goal[:2])) * 1e3),
         "final_angle_deg": float(np.degrees(abs(wrap_angle(fin[2] - goal[2])))),
         "segment_rms_mm": [float(np.sqrt(np.mean(e[e[:, 3] == k, 1] ** 2)) * 1e3) for k in np.unique(e[:, 3])],
-        "converged_s": conv_time, "segment0_s": seg0_end, "contact_losses": int(losses),
+        "rms_position_clock_mm": float(np.sqrt(np.mean(e[:, 4] ** 2)) * 1e3) if len(e) else None,
+        "max_lag_s": float(np.max(e[:, 6])) if len(e) else None,
+        "converged_s": conv_time, "converged_clock_s": conv_clock, "segment0_s": seg0_end,
+        "contact_losses": int(losses),
         "missed_deadlines": int(missed), "fallbacks": int(fallbacks), "ticks": len(solve),
         "solve_ms_median": float(np.median(solve) * 1e3) if solve else None,
         "solve_ms_p99": float(np.percentile(solve, 99) * 1e3) if solve else None,
         "_solve_times": solve, "_solve_cpu": solve_cpu,
     }
+
+
+def reference_state(ex: PlanExecutor, t: float, nom: np.ndarray) -> tuple[np.ndarray, float]:
+    """The nominal point the executor tracks this tick and its lag behind the clock (s): with path following
+    (``ExecutorConfig.max_lag``) the executor's reference time, else the clock's nominal ``nom``."""
+    tau_ref = getattr(ex, "_tau_ref", None)
+    if tau_ref is None:
+        return nom, 0.0
+    seg = ex.segments[ex.segment]
+    tau_clock = float(t) - ex._t_seg
+    return seg.state_at(float(tau_ref)), max(0.0, min(tau_clock, seg.duration) - float(tau_ref))
+
+
+def _converged(t, pos, ang) -> float | None:
+    """Time after which ``pos`` < 2 mm and ``ang`` < 1 deg hold to the end of ``t`` (None: not at the end)."""
+    bad = np.nonzero((pos >= CONVERGED_POSITION) | (ang >= CONVERGED_ANGLE))[0]
+    return 0.0 if len(bad) == 0 else (float(t[bad[-1] + 1]) if bad[-1] + 1 < len(t) else None)
 
 
 def solve_time_table(body: PushedBody, plan: Plan, exec_cfg: ExecutorConfig, ticks: int = 300) -> dict:
@@ -183,25 +209,92 @@ def solve_time_table(body: PushedBody, plan: Plan, exec_cfg: ExecutorConfig, tic
             "missed_25hz": int(np.sum(w > period * 1e3))}
 
 
-def cases(body: PushedBody, plan_path: str | None, quick: bool) -> list[Case]:
+def cases(body: PushedBody, paper_plans, quick: bool) -> list[Case]:
+    """The bench's cases; every one runs with the executor's default thresholds (no overrides)."""
     out = [Case("straight", straight_plan(body)),
-           Case("offset 1cm", straight_plan(body), (0.0, 0.01, 0.0), overrides=RELAXED),
-           Case("offset -1cm", straight_plan(body), (0.0, -0.01, 0.0), overrides=RELAXED),
-           Case("offset 15deg", straight_plan(body), (0.0, 0.0, np.radians(15)), overrides=RELAXED),
-           Case("offset -15deg", straight_plan(body), (0.0, 0.0, -np.radians(15)), overrides=RELAXED),
-           Case("offset 1cm+15deg", straight_plan(body), (0.0, 0.01, np.radians(15)), overrides=RELAXED),
-           Case("offset 1cm-15deg", straight_plan(body), (0.0, 0.01, -np.radians(15)), overrides=RELAXED),
-           Case("offset 1cm+15deg dflt", straight_plan(body), (0.0, 0.01, np.radians(15)),
-                note="default thresholds: expected to ask for a replan"),
+           Case("offset 1cm", straight_plan(body), (0.0, 0.01, 0.0), note="offset"),
+           Case("offset -1cm", straight_plan(body), (0.0, -0.01, 0.0), note="offset"),
+           Case("offset 15deg", straight_plan(body), (0.0, 0.0, np.radians(15)), note="offset"),
+           Case("offset -15deg", straight_plan(body), (0.0, 0.0, -np.radians(15)), note="offset"),
+           Case("offset 1cm+15deg", straight_plan(body), (0.0, 0.01, np.radians(15)), note="offset"),
+           Case("offset 1cm-15deg", straight_plan(body), (0.0, 0.01, -np.radians(15)), note="offset"),
+           Case("offset -1cm+15deg", straight_plan(body), (0.0, -0.01, np.radians(15)), note="offset"),
+           Case("offset -1cm-15deg", straight_plan(body), (0.0, -0.01, -np.radians(15)), note="offset"),
            Case("two faces (switch)", two_face_plan(body)),
            Case("curved", curved_plan(body))]
     for w in (0.5, 1.0, 1.5):
-        out.append(Case(f"kick {w} rad/s", straight_plan(body), kicks=[(1.5, w * 0.1)]))
+        out.append(Case(f"kick {w} rad/s", straight_plan(body), kicks=[(1.5, w * 0.1)], note=f"kick {w}"))
         if not quick:
-            out.append(Case(f"kick -{w} rad/s", straight_plan(body), kicks=[(1.5, -w * 0.1)]))
-    if plan_path:
-        out.append(Case(f"paper plan {os.path.basename(plan_path)}", Plan.from_json(open(plan_path).read()),
-                        note="ca3p-plan output, all face segments"))
+            out.append(Case(f"kick -{w} rad/s", straight_plan(body), kicks=[(1.5, -w * 0.1)], note=f"kick {w}"))
+    for name, plan in paper_plans or []:
+        out.append(Case(f"paper {name}", plan, note="paper"))
+    return out
+
+
+def load_paper_plans(paths, scenes, scene: str) -> list[tuple[str, Plan]]:
+    """Plans to execute as whole cases: files (``--plan``) and fresh ``ca3p-plan`` runs of ``scenes`` ((name, seed));
+    only plans of the bench's ``scene`` (its target is the MPC's model)."""
+    out = []
+    for path in paths or []:
+        out.append((os.path.basename(path), Plan.from_json(open(path).read())))
+    if scenes:
+        from ca3p_planner.planner import plan as make_plan
+        from ca3p_planner.problem import PlannerOptions
+        for name, seed in scenes:
+            if name != scene:
+                continue
+            res = make_plan(load_scene(name), "ca3p", PlannerOptions(time_limit=60.0, seed=seed))
+            if not res.ok:
+                print(f"ca3p-mpc-bench: no ca3p plan for {name} seed {seed} ({res.code.value}); case left out")
+                continue
+            out.append((f"{name} s{seed}", res.plan))
+    return out
+
+
+def targets(results: list[dict], st: dict, cl: dict) -> dict:
+    """Issue 7's targets, each with its measured value and whether it is met."""
+    def rows(note):
+        return [r for r in results if r["note"] == note or (note == "kick" and r["note"].startswith("kick"))]
+    offs = rows("offset")
+    conv = [r["converged_s"] for r in offs]
+    worst_conv = None if any(c is None for c in conv) else max(conv, default=0.0)
+    curved = [r for r in results if r["case"] == "curved"]
+    kicks = [r for r in rows("kick") if float(r["note"].split()[1]) <= TARGET_KICK + 1e-9]
+    paper = rows("paper")
+    out = {
+        "solve_p99_ms_wall": {"value": cl["wall"]["p99"], "target": f"< {TARGET_P99_MS}",
+                              "met": cl["wall"]["p99"] < TARGET_P99_MS},
+        "solve_p99_ms_cpu": {"value": cl["cpu"]["p99"], "target": f"< {TARGET_P99_MS}",
+                             "met": cl["cpu"]["p99"] < TARGET_P99_MS},
+        "solve_table_p99_ms_wall": {"value": st["warm_3qp_per_tick_ms"]["p99"], "target": f"< {TARGET_P99_MS}",
+                                    "met": st["warm_3qp_per_tick_ms"]["p99"] < TARGET_P99_MS},
+        "missed_25hz_deadlines": {"value": sum(r["missed_deadlines"] for r in results) + st["missed_25hz"],
+                                  "target": "0"},
+        "offset_converged_s_worst": {"value": worst_conv, "target": f"< {TARGET_CONVERGE_S} on every plant",
+                                     "met": all(r["outcome"] == "done" for r in offs) and worst_conv is not None
+                                     and worst_conv < TARGET_CONVERGE_S,
+                                     "failed_cases": [f"{r['case']} / {r['plant']}" for r in offs
+                                                      if r["outcome"] != "done" or r["converged_s"] is None
+                                                      or r["converged_s"] >= TARGET_CONVERGE_S]},
+        "offset_converged_clock_s_worst": {
+            "value": None if any(r["converged_clock_s"] is None for r in offs)
+            else max((r["converged_clock_s"] for r in offs), default=0.0),
+            "target": f"< {TARGET_CONVERGE_S} (strict: against the nominal's clock)",
+            "met": all(r["outcome"] == "done" and r["converged_clock_s"] is not None
+                       and r["converged_clock_s"] < TARGET_CONVERGE_S for r in offs)},
+        "curved_final_mm_worst": {"value": max((r["final_position_mm"] for r in curved), default=None),
+                                  "target": f"< {TARGET_CURVED_MM}",
+                                  "met": all(r["outcome"] == "done" and r["final_position_mm"] < TARGET_CURVED_MM
+                                             for r in curved)},
+        "kick_contact_losses": {"value": sum(r["contact_losses"] for r in kicks),
+                                "target": f"0 for |omega| <= {TARGET_KICK} rad/s",
+                                "met": all(r["contact_losses"] == 0 and r["outcome"] == "done" for r in kicks)},
+        "paper_plans_done": {"value": f"{sum(r['outcome'] == 'done' for r in paper)}/{len(paper)}",
+                             "target": "all done", "met": bool(paper) and all(r["outcome"] == "done" for r in paper),
+                             "failed_cases": [f"{r['case']} / {r['plant']}: {r['message']}" for r in paper
+                                              if r["outcome"] != "done"]},
+    }
+    out["missed_25hz_deadlines"]["met"] = out["missed_25hz_deadlines"]["value"] == 0
     return out
 
 
@@ -212,7 +305,11 @@ def _fmt(v, f="{:.2f}"):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="ca3p-mpc-bench", description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="write the results as JSON to this path")
-    ap.add_argument("--plan", help="a ca3p-plan/1 file whose face segments to execute as one more case")
+    ap.add_argument("--plan", action="append", default=[],
+                    help="a ca3p-plan/1 file whose face segments to execute as one more case (repeatable)")
+    ap.add_argument("--no-paper", action="store_true",
+                    help="leave out the paper plans planned at start (" + ", ".join(f"{n} seed {k}" for n, k in
+                                                                             PAPER_PLANS) + ")")
     ap.add_argument("--scene", default="paper_scene4", help="scene whose target is the pushed box")
     ap.add_argument("--quick", action="store_true", help="fewer cases and one plant (for a smoke run)")
     ap.add_argument("--ticks", type=int, default=400, help="ticks of the solve-time table")
@@ -240,21 +337,28 @@ def main(argv=None) -> int:
         r = st[k]
         print(f"{label:34s}{r['median']:8.2f}{r['p95']:8.2f}{r['p99']:8.2f}{r['max']:8.2f}{r['n']:6d}")
     print(f"ticks over the 25 Hz period: {st['missed_25hz']}")
-    plants = [PlantConfig(mu_scale=0.8, c_scale=1.2)] + ([] if a.quick else [PlantConfig(mu_scale=1.2, c_scale=0.8)])
+    plants = [PlantConfig(mu_scale=0.8, c_scale=1.2)] + ([] if a.quick else [
+        PlantConfig(mu_scale=1.2, c_scale=0.8), PlantConfig(mu_scale=0.8, c_scale=0.8),
+        PlantConfig(mu_scale=1.2, c_scale=1.2)])
+    paper = load_paper_plans(a.plan, [] if a.no_paper else PAPER_PLANS, a.scene)
     results = []
     for pc in plants:
-        for case in cases(body, a.plan, a.quick):
+        for case in cases(body, paper, a.quick):
             results.append(run_case(body, height, case, pc, replace(cfg)))
     hdr = (f"{'case':24s}{'plant':16s}{'outcome':26s}{'rms mm':>7s}{'rms deg':>8s}{'fin mm':>7s}{'fin deg':>8s}"
-           f"{'conv s':>7s}{'losses':>7s}{'missed':>7s}{'fallbk':>7s}{'p99 ms':>7s}")
-    print("\nclosed loop (true errors vs the re-timed nominal; conv s = time after which the error stays < 2 mm and "
-          "< 1 deg until the first segment ends, from its first push tick, or from the kick; offsets use raised "
-          "replan thresholds):")
+           f"{'conv s':>7s}{'clk mm':>7s}{'clk s':>7s}{'lag s':>6s}{'losses':>7s}{'missed':>7s}{'fallbk':>7s}"
+           f"{'p99 ms':>7s}")
+    print("\nclosed loop (true errors vs the nominal point the executor tracks; conv s = time after which the error "
+          "stays < 2 mm and < 1 deg until the first segment ends, from its first push tick, or from the kick; clk mm "
+          "/ clk s = RMS error and conv s against the re-timed nominal by the clock instead; lag s = most the tracked "
+          "point fell behind the clock (path following); fin = target vs the plan's last pose; every case with the "
+          "executor's default replan thresholds):")
     print(hdr)
     for r in results:
         print(f"{r['case'][:24]:24s}{r['plant']:16s}{r['outcome'][:26]:26s}{_fmt(r['rms_position_mm']):>7s}"
               f"{_fmt(r['rms_angle_deg']):>8s}{_fmt(r['final_position_mm']):>7s}{_fmt(r['final_angle_deg']):>8s}"
-              f"{_fmt(r['converged_s']):>7s}{r['contact_losses']:7d}{r['missed_deadlines']:7d}{r['fallbacks']:7d}"
+              f"{_fmt(r['converged_s']):>7s}{_fmt(r['rms_position_clock_mm']):>7s}{_fmt(r['converged_clock_s']):>7s}"
+              f"{_fmt(r['max_lag_s']):>6s}{r['contact_losses']:7d}{r['missed_deadlines']:7d}{r['fallbacks']:7d}"
               f"{_fmt(r['solve_ms_p99']):>7s}")
     all_solve = np.concatenate([r.pop("_solve_times") for r in results if r.get("_solve_times")] or [[0.0]]) * 1e3
     all_cpu = np.concatenate([r.pop("_solve_cpu") for r in results if r.get("_solve_cpu")] or [[0.0]]) * 1e3
@@ -266,10 +370,16 @@ def main(argv=None) -> int:
               f"{cl[name]['p95']:.2f} ms, p99 {cl[name]['p99']:.2f} ms, max {cl[name]['max']:.2f} ms")
     print(f"missed 25 Hz deadlines (whole executor tick > 40 ms): {sum(r['missed_deadlines'] for r in results)}; "
           f"load average now {os.getloadavg()[0]:.2f}")
+    tg = targets(results, st, cl)
+    print("\ntargets (issue 7):")
+    for k, v in tg.items():
+        val = _fmt(v["value"]) if not isinstance(v["value"], str) else v["value"]
+        print(f"  {k:28s} {val:>10s}  target {v['target']:28s} {'met' if v['met'] else 'NOT MET'}"
+              + (f"  ({'; '.join(v['failed_cases'])})" if v.get("failed_cases") else ""))
     if a.json:
         with open(a.json, "w") as fh:
             json.dump({"machine": platform.node(), "solve_time": st, "closed_loop": results,
-                       "closed_loop_solve_ms": cl, "load_average": os.getloadavg()}, fh, indent=1)
+                       "closed_loop_solve_ms": cl, "targets": tg, "load_average": os.getloadavg()}, fh, indent=1)
         print(f"wrote {a.json}")
     return 0
 

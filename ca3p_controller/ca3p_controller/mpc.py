@@ -5,8 +5,9 @@ State ``x = (X, Y, theta, s)``: the target's **centroid-frame** pose in ``world`
 (m, from the face midpoint along its tangent). Input ``u = (f_n, f_t, slide_rate)`` (normalised forces in
 m/s, and ds/dt in m/s), as in docs/step_model.md. Dynamics (the suite's one model,
 :mod:`ca3p_planner.mechanics`): ``X' = R(theta) A J_c(s)^T f``, ``s' = slide_rate``; discretised with one
-explicit Euler step of ``dt`` and linearised about the nominal (:func:`linearise`; the one-step residual of
-the nominal enters the dynamics rows' bounds, so an inconsistent nominal is tracked as well as it can be).
+explicit Euler step of ``dt`` and linearised (:func:`linearise`) about a reference trajectory (see the defaults
+below: the shifted previous prediction, else the nominal); the one-step residual of
+that trajectory enters the dynamics rows' bounds, so an inconsistent nominal is tracked as well as it can be.
 
 One QP per mode of the first step (``stick``, ``slide_up``, ``slide_down``; later steps follow the
 nominal's mode, i.e. sticking for a sticking nominal) is **set up once** with a fixed sparsity pattern. All
@@ -15,12 +16,21 @@ per-mode ``l``/``u`` and calls ``update`` + ``solve`` (warm started by OSQP from
 Each QP has OSQP's ``time_limit``; the cheapest solved mode is applied (with a hysteresis in favour of the
 nominal's own mode); when none solves, the shifted previous solution is used (:attr:`MPCResult.fallback`).
 
-Defaults (:class:`MPCConfig`) and where they depart from REFERENCE.md section 5 (tuned on ``ca3p-mpc-bench``):
-horizon 25 x 0.04 s (the reference's 35 x 0.03 s spans the same ~1 s; one step per 25 Hz tick), stage
-weights 10 diag(3, 3, 1, 0) and terminal 2000 diag(3, 3, 1, 0) (theta weight 1 instead of 0.1: 15 deg
-offsets then settle within 1 deg in < 3 s), input weights 0.5 diag(1, 1, 0.1) (0.01 on the slide rate
-chattered between the sliding modes under camera noise), ``f_n >= 0.01`` wherever the nominal pushes and
-in the sliding modes (a rod at zero force grazes the face and loses it after small angle errors).
+Defaults (:class:`MPCConfig`) and where they depart from REFERENCE.md section 5 (tuned on ``ca3p-mpc-bench``
+against plants with mu and c off by +-20 %, a late noisy camera and the executor's default replan thresholds):
+horizon 25 x 0.04 s (the reference's 35 x 0.03 s spans the same ~1 s; one step per 25 Hz tick), stage weights
+diag(100, 100, 10, 0) and terminal 200 x those (the reference's 10 diag(3, 3, 0.1, 0): a 1 cm lateral error then
+weighs as much as 1.8 deg; with the reference's ratio the MPC first cancels the angle, the lateral error of a
+1 cm / 15 deg start meanwhile grows past the 2 cm replan threshold; theta 0.1 -> 10 per unit: 15 deg offsets settle
+within 1 deg in < 3 s), input weights 0.5 diag(1, 1, 0.1) (0.01 on the slide rate chattered between the sliding
+modes under camera noise), a hysteresis for the nominal's own mode (another must be 15 % and 0.005 cheaper: with a
+relative margin alone, converged ticks chattered into sliding and jolted the angle by ~1 deg), ``f_min >= 0.01``
+wherever the nominal pushes and in the sliding modes (a rod at zero force grazes the face and loses it after small
+angle errors). Linearisation about the nominal by default; ``linearise_about="prediction"`` linearises about
+the previous tick's prediction shifted by one step and started at the measured state (real-time iteration:
+against a plant whose friction differs the contact offset drifts centimetres from the nominal's, and a model
+linearised at the nominal's offset predicts the wrong lever arm; the linear term of the cost then carries the
+nominal). It is off because in the pybullet face-switch test it stopped 12.6 mm short of a segment end.
 """
 
 from __future__ import annotations
@@ -46,10 +56,10 @@ class MPCConfig:
 
     horizon: int = 25  #: steps (REFERENCE: 35 x 0.03 s; 25 x 0.04 s spans the same ~1 s, one step per 25 Hz tick)
     dt: float = 0.04  #: s per MPC step
-    #: stage weights 10 * diag(3, 3, 1, 0): the reference's theta weight 0.1 raised to 1 (bench: offsets of
-    #: 1 cm / 15 deg then settle within 1 deg in < 3 s on both mismatched plants; with 0.1 they took ~3.9 s)
-    q: tuple = (30.0, 30.0, 10.0, 0.0)
-    q_final: tuple = (6000.0, 6000.0, 2000.0, 0.0)  #: terminal weights, 2000 * diag(3, 3, 1, 0)
+    #: stage weights diag(100, 100, 10, 0) (see the module docstring; bench: (30, 30, 10) let the lateral error of
+    #: a 1 cm / 15 deg start pass the 2 cm replan threshold on two of the four mismatched plants)
+    q: tuple = (100.0, 100.0, 10.0, 0.0)
+    q_final: tuple = (20000.0, 20000.0, 2000.0, 0.0)  #: terminal weights, 200 * q
     r: tuple = (0.5, 0.5, 0.05)  #: input weights, 0.5 * diag(1, 1, 0.1) (0.01 in the reference chattered under noise)
     time_limit: float = 0.006  #: s, OSQP time limit per QP (wall clock)
     tick_budget: float = 0.02  #: s; modes not yet solved when this has passed are skipped (deadline 0.04 s)
@@ -62,10 +72,35 @@ class MPCConfig:
     f_min: float = 0.01
     slide_rate_max: float = SLIDE_RATE_MAX  #: m/s
     shift_warm_start: bool = False  #: warm start from the shifted previous solution (else OSQP's own)
+    #: linearisation point: ``"prediction"`` = the previous tick's predicted trajectory shifted by one step and
+    #: started at the measured state (real-time iteration: the contact offset and angle the slider really has,
+    #: not the nominal's), ``"nominal"`` = the nominal (falls back to it after a reset or a fallback)
+    #: Default "nominal": with "prediction" the sim's face-switch test stopped 12.6 mm short of a segment end (the
+    #: rod held still while settling; the bench's paper-plan cases failed the same way), with "nominal" it passes.
+    linearise_about: str = "nominal"
+    #: steps at the start of the horizon that the sliding modes keep on the cone edge (the reference: 1; bench: 4
+    #: or 8 pushed the slider along the cone edge too long and failed 10 of 12 offset cases)
+    slide_steps: int = 1
+    #: ``|slide_rate| <= slide_ratio * f_n`` on every step: the contact slides only while the rod pushes (at
+    #: ``f_n = f_min`` a sliding mode otherwise glides the rod along the face at full rate without closing the
+    #: gap; the bench then saw the nominal run 6 mm ahead before contact). Off by default: with 2.0 the bench
+    #: converged from 15 deg in 4.4 s instead of 2.5 s (sliding at low force is how the MPC turns the slider).
+    slide_ratio: float = float("inf")
     #: another mode must be this fraction cheaper than the nominal's own first-step mode (usually sticking) to be
     #: chosen: hysteresis against mode chatter under measurement noise (0 = the reference's plain cheapest)
-    stick_preference: float = 0.3
-    cost_scale: float = 1.0  #: the QP's P is multiplied by this (conditioning only; the minimiser is the same)
+    stick_preference: float = 0.15  #: (0.3 before the position weights were raised; 0.15 converged faster)
+    #: and by this much in absolute cost (before ``cost_scale``): near convergence the costs are tiny and their
+    #: ratios noise, and a sliding step then jolts the angle by ~1 deg (bench: single glitches after convergence)
+    stick_margin: float = 0.005
+    #: the QP's P (and linear term) are multiplied by this (conditioning only; the minimiser is the same): 0.01 took
+    #: a third of the OSQP iterations of 1.0 with the weights above (p99 CPU per tick 6 ms instead of 9 ms)
+    cost_scale: float = 0.01
+    #: ticks after :meth:`FamilyMPC.reset` (a new contact) that only the sticking QP is solved: the executor starts
+    #: pushing at an estimated gap <= 1 mm, and a sliding mode at ``f_min`` then glides the rod along a face it
+    #: does not touch yet while the nominal runs away (bench: 6 mm of lag in 3 ticks from a 1 cm / 15 deg start).
+    #: Off by default: with 1-3 the clock lag vanished but the lateral error of adverse 1 cm / 15 deg starts on the
+    #: c x 1.2 plants then passed the 2 cm replan threshold (sliding at once is how the MPC turns the slider back)
+    stick_first_ticks: int = 0
     osqp_settings: dict = field(default_factory=dict)  #: further OSQP settings (rho, sigma, scaling, ...)
 
 
@@ -79,7 +114,7 @@ class MPCResult:
     solve_time: float  #: s, wall time of the whole tick (matrix updates + all QPs)
     cpu_time: float = 0.0  #: s, CPU time of this thread over the same span (immune to preemption)
     statuses: dict = field(default_factory=dict)  #: mode -> OSQP status string (or 'skipped')
-    objectives: dict = field(default_factory=dict)  #: mode -> objective of a solved mode
+    objectives: dict = field(default_factory=dict)  #: mode -> full cost (x cost_scale) of a solved mode
     u_seq: np.ndarray | None = None
     x_pred: np.ndarray | None = None  #: (N+1, 4) predicted absolute states (None on fallback)
 
@@ -140,9 +175,10 @@ def rod_velocity_world(body: PushedBody, face: int, x, u) -> np.ndarray:
 class FamilyMPC:
     """The family-of-modes LTV MPC; build once per target body, call :meth:`solve` every tick.
 
-    Decision variables ``z = (dx_0..dx_N, du_0..du_{N-1})``: deviations from the nominal. Rows: initial
+    Decision variables ``z = (dx_0..dx_N, du_0..du_{N-1})``: deviations from the linearisation point (the
+    shifted previous prediction, or the nominal; the cost's linear term measures them from the nominal). Rows: initial
     state (4), dynamics (4N), per step ``f_n`` bounds, the two friction-cone faces ``f_t -/+ mu f_n``,
-    ``slide_rate`` bounds (4N), contact-offset bounds for steps 1..N (N).
+    ``slide_rate`` bounds (4N), contact-offset bounds for steps 1..N (N), ``slide_rate -/+ slide_ratio f_n`` (2N).
     """
 
     def __init__(self, body: PushedBody, config: MPCConfig | None = None):
@@ -155,7 +191,8 @@ class FamilyMPC:
         self._iu0 = NX * (n + 1)
         self._r_in = NX * (n + 1)
         self._r_s = self._r_in + 4 * n
-        self.m = self._r_s + n
+        self._r_k = self._r_s + n  # per step: slide_rate - k f_n <= 0, slide_rate + k f_n >= 0 (if k is finite)
+        self.m = self._r_k + (2 * n if np.isfinite(cfg.slide_ratio) else 0)
         self._build_pattern()
         p = sp.diags(cfg.cost_scale * np.concatenate([np.tile(cfg.q, n), cfg.q_final, np.tile(cfg.r, n)])).tocsc()
         p.data = np.maximum(p.data, 0.0)
@@ -172,7 +209,11 @@ class FamilyMPC:
                        time_limit=cfg.time_limit, **({"check_termination": 10} | cfg.osqp_settings))
             self.problems[mode] = prob
         self._prev_u: np.ndarray | None = None
+        self._prev_x: np.ndarray | None = None  # predicted states of the last solved tick (linearisation point)
+        self._prev_face: int | None = None
+        self._wdiag = cfg.cost_scale * np.concatenate([np.tile(cfg.q, n), cfg.q_final, np.tile(cfg.r, n)])
         self._last: dict = {}  # mode -> (primal, dual) of its last solved QP
+        self._ticks = 0  # solves since the last reset
         self.iterations: dict = {}  # mode -> OSQP iterations of the last tick
 
     # -- structure --------------------------------------------------------------------------------
@@ -214,6 +255,13 @@ class FamilyMPC:
             rows.append(self._r_s + kk - 1)
             cols.append(NX * kk + 3)
             fixed_vals.append(1.0)
+        ratio = float(self.cfg.slide_ratio)
+        for kk in range(n if np.isfinite(ratio) else 0):
+            r0, c0 = self._r_k + 2 * kk, self._iu0 + NU * kk
+            for r, c, v in ((r0, c0 + 2, 1.0), (r0, c0, -ratio), (r0 + 1, c0 + 2, 1.0), (r0 + 1, c0, ratio)):
+                rows.append(r)
+                cols.append(c)
+                fixed_vals.append(v)
         rows, cols = np.asarray(rows), np.asarray(cols)
         order = np.lexsort((rows, cols))  # CSC order: by column, then row
         if len(np.unique(cols * self.m + rows)) != len(rows):
@@ -241,30 +289,39 @@ class FamilyMPC:
         return l, u
 
     # -- per tick ---------------------------------------------------------------------------------
-    def _bounds(self, x0, xs, us, d, face: int, nominal_modes):
-        """Common bounds and the per-mode overrides, for deviations from the nominal."""
+    def _bounds(self, x0, xl, ul, us, d, face: int, nominal_modes):
+        """Common bounds and the per-mode overrides, for deviations from the linearisation point ``(xl, ul)``.
+
+        ``us`` is the nominal's input (where it pushes, ``f_n >= f_min``); ``d`` the one-step predictions of
+        ``(xl, ul)``."""
         cfg, mu, n = self.cfg, self.body.mu, self.N
         l, u = self._bounds_template()
-        e0 = np.asarray(x0, float) - xs[0]
+        e0 = np.asarray(x0, float) - xl[0]
         e0[2] = wrap_angle(e0[2])
         l[:NX] = u[:NX] = e0
-        res = -(d - xs[1:])  # A dx + B du - dx+ = -(x_k + dt f - x_{k+1})
+        res = -(d - xl[1:])  # A dx + B du - dx+ = -(x_k + dt f - x_{k+1})
         l[NX: self._r_in] = u[NX: self._r_in] = res.ravel()
-        fn, ft, sr = us[:, 0], us[:, 1], us[:, 2]
+        fn, ft, sr = ul[:, 0], ul[:, 1], ul[:, 2]
         r = self._r_in + 4 * np.arange(n)
-        l[r], u[r] = np.minimum(cfg.f_min, fn) - fn, cfg.f_max - fn  # f_min only where the nominal pushes
+        l[r], u[r] = np.minimum(cfg.f_min, us[:, 0]) - fn, cfg.f_max - fn  # f_min only where the nominal pushes
         u[r + 1] = -(ft - mu * fn)
         u[r + 2] = -(-ft - mu * fn)
         l[r + 3], u[r + 3] = -cfg.slide_rate_max - sr, cfg.slide_rate_max - sr
         for k in range(1, n):  # later steps: the nominal's mode
-            self._mode_rows(l, u, k, nominal_modes[k], us[k])
+            self._mode_rows(l, u, k, nominal_modes[k], ul[k])
         lim = float(self.body.offset_limit(face))
         rs = self._r_s + np.arange(n)
-        l[rs], u[rs] = -lim - xs[1:, 3], lim - xs[1:, 3]
+        # a contact already beyond the limit (measured) may stay where it is, not further out
+        lim_k = np.maximum(lim, np.abs(float(x0[3])))
+        l[rs], u[rs] = -lim_k - xl[1:, 3], lim_k - xl[1:, 3]
+        if np.isfinite(cfg.slide_ratio):
+            rk = self._r_k + 2 * np.arange(n)
+            u[rk] = -(sr - cfg.slide_ratio * fn)
+            l[rk + 1] = -(sr + cfg.slide_ratio * fn)
         return l, u
 
     def _mode_rows(self, l, u, k, mode, uk):
-        """Bounds of step ``k`` for a contact ``mode`` (deviations from the nominal input ``uk``)."""
+        """Bounds of step ``k`` for a contact ``mode`` (deviations from the linearisation input ``uk``)."""
         cfg, mu = self.cfg, self.body.mu
         fn, ft, sr = uk
         r = self._r_in + 4 * k
@@ -281,10 +338,30 @@ class FamilyMPC:
         else:
             raise ValueError(f"unknown contact mode {mode!r}")
 
+    def _linearisation_point(self, x0, xs, us, face: int):
+        """``(xl, ul)``: the previous prediction shifted by one step and started at ``x0``, or the nominal."""
+        xl, ul = xs.copy(), us.copy()
+        if (self.cfg.linearise_about == "prediction" and self._prev_x is not None and self._prev_u is not None
+                and self._prev_face == face):
+            xl[:-1] = self._prev_x[1:]
+            xl[-1] = self._prev_x[-1] + (xs[-1] - xs[-2])
+            ul[:-1] = self._prev_u[1:]
+            # the shifted prediction follows the nominal's angle branch (no wrap between them) and is moved to
+            # start at the measured state (a disturbance since the last tick moves the whole prediction)
+            xl[:, 2] = xs[:, 2] + wrap_angle(xl[:, 2] - xs[:, 2])
+            delta = np.asarray(x0, float) - xl[0]
+            delta[2] = wrap_angle(delta[2])
+            xl += delta
+            lim = float(self.body.offset_limit(face))
+            xl[1:, 3] = np.clip(xl[1:, 3], -lim, lim)
+        xl[0] = x0
+        xl[0, 2] = xs[0, 2] + wrap_angle(float(x0[2]) - xs[0, 2])
+        return xl, ul
+
     def solve(self, x0, xs, us, face: int, nominal_modes=None) -> MPCResult:
         """One tick: state ``x0`` (4,), nominal states ``xs`` (N+1, 4) and inputs ``us`` (N, 3) on ``face``.
 
-        ``nominal_modes`` (N strings, default all ``'stick'``) fixes the mode of steps 1..N-1.
+        ``nominal_modes`` (N strings, default all ``'stick'``) fixes the mode of steps ``slide_steps``..N-1.
         """
         t0, c0 = time.perf_counter(), time.thread_time()
         cfg, n = self.cfg, self.N
@@ -296,18 +373,26 @@ class FamilyMPC:
         if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(xs)) and np.all(np.isfinite(us))):
             raise ValueError("MPC.solve: state or nominal holds NaN/inf")
         modes_nom = list(nominal_modes) if nominal_modes is not None else ["stick"] * n
-        A, B, d = linearise(self.body, face, xs[:-1], us, cfg.dt)
+        xl, ul = self._linearisation_point(x0, xs, us, face)
+        A, B, d = linearise(self.body, face, xl[:-1], ul, cfg.dt)
         ax = self._ax_values(A, B)
-        l, u = self._bounds(x0, xs, us, d, face, modes_nom)
+        l, u = self._bounds(x0, xl, ul, us, d, face, modes_nom)
+        off = np.concatenate([(xl - xs).ravel(), (ul - us).ravel()])  # linearisation point - nominal
+        q = self._wdiag * off
+        const = 0.5 * float(off @ q)  # cost of the linearisation point itself: objectives are full costs
+        ks = range(max(1, min(int(cfg.slide_steps), n)))
         best, statuses, objectives = None, {}, {}
+        fresh = self._ticks < cfg.stick_first_ticks
+        self._ticks += 1
         for mode in MODES:
-            if time.perf_counter() - t0 > cfg.tick_budget:
+            if time.perf_counter() - t0 > cfg.tick_budget or (fresh and mode != "stick"):
                 statuses[mode] = "skipped"
                 continue
             lm, um = l.copy(), u.copy()
-            self._mode_rows(lm, um, 0, mode, us[0])
+            for k in ks if mode != "stick" else (0,):
+                self._mode_rows(lm, um, k, mode, ul[k])
             prob = self.problems[mode]
-            prob.update(l=lm, u=um, Ax=ax)
+            prob.update(q=q, l=lm, u=um, Ax=ax)
             if cfg.shift_warm_start and mode in self._last:
                 prob.warm_start(x=self._shift_primal(self._last[mode][0]), y=self._shift_dual(self._last[mode][1]))
             res = prob.solve(raise_error=False)
@@ -316,8 +401,10 @@ class FamilyMPC:
             statuses[mode] = status.name
             if status in _OK and np.all(np.isfinite(res.x)):
                 self._last[mode] = (np.array(res.x), np.array(res.y))
-                objectives[mode] = float(res.info.obj_val)
-                ranked = objectives[mode] * (1.0 - cfg.stick_preference if mode == modes_nom[0] else 1.0)
+                objectives[mode] = float(res.info.obj_val) + const
+                ranked = objectives[mode]
+                if mode == modes_nom[0]:
+                    ranked = ranked * (1.0 - cfg.stick_preference) - cfg.stick_margin * cfg.cost_scale
                 if best is None or ranked < best[2]:
                     best = (mode, np.array(res.x), ranked)
         if best is None:
@@ -325,12 +412,13 @@ class FamilyMPC:
         mode, z, _ = best
         du = z[self._iu0:].reshape(n, NU)
         dx = z[: self._iu0].reshape(n + 1, NX)
-        u_seq = us + du
+        u_seq = ul + du
         u_seq[:, 0] = np.clip(u_seq[:, 0], 0.0, cfg.f_max)  # solver tolerance only
-        self._prev_u = u_seq
+        x_pred = xl + dx
+        self._prev_u, self._prev_x, self._prev_face = u_seq, x_pred, face
         return MPCResult(u=u_seq[0].copy(), mode=mode, fallback=False, solve_time=time.perf_counter() - t0,
                          cpu_time=time.thread_time() - c0, statuses=statuses, objectives=objectives, u_seq=u_seq,
-                         x_pred=xs + dx)
+                         x_pred=x_pred)
 
     def _fallback(self, t0, c0, us, statuses) -> MPCResult:
         """Shifted previous solution (or the nominal's first input when there is none)."""
@@ -338,14 +426,15 @@ class FamilyMPC:
             u_seq = np.array(us, float)
         else:
             u_seq = np.vstack([self._prev_u[1:], self._prev_u[-1:]])
-        self._prev_u = u_seq
+        self._prev_u, self._prev_x = u_seq, None
         return MPCResult(u=u_seq[0].copy(), mode="fallback", fallback=True, solve_time=time.perf_counter() - t0,
                          cpu_time=time.thread_time() - c0, statuses=statuses, u_seq=u_seq)
 
     def reset(self):
         """Forget the previous solution (call at a new contact segment)."""
-        self._prev_u = None
+        self._prev_u = self._prev_x = self._prev_face = None
         self._last = {}
+        self._ticks = 0
 
     @staticmethod
     def _shift_blocks(v: np.ndarray, width: int) -> np.ndarray:
@@ -358,9 +447,9 @@ class FamilyMPC:
         return np.concatenate([self._shift_blocks(z[: self._iu0], NX), self._shift_blocks(z[self._iu0:], NU)])
 
     def _shift_dual(self, y: np.ndarray) -> np.ndarray:
-        r0, r1, r2 = NX, self._r_in, self._r_s
+        r0, r1, r2, r3 = NX, self._r_in, self._r_s, self._r_k
         return np.concatenate([y[:r0], self._shift_blocks(y[r0:r1], NX), self._shift_blocks(y[r1:r2], 4),
-                               self._shift_blocks(y[r2:], 1)])
+                               self._shift_blocks(y[r2:r3], 1), self._shift_blocks(y[r3:], 2)])
 
     def set_time_limit(self, seconds: float):
         """Change OSQP's time limit of every mode's QP (s)."""
@@ -372,8 +461,9 @@ class FamilyMPC:
         """Reference timing: set up a fresh OSQP problem of one mode and solve it cold; returns (s, status)."""
         t0 = time.perf_counter()
         n = self.N
-        A, B, d = linearise(self.body, face, xs[:-1], us, self.cfg.dt)
-        l, u = self._bounds(x0, xs, us, d, face, ["stick"] * n)
+        xl, ul = np.asarray(xs, float), np.asarray(us, float)  # about the nominal (q = 0)
+        A, B, d = linearise(self.body, face, xl[:-1], ul, self.cfg.dt)
+        l, u = self._bounds(x0, xl, ul, us, d, face, ["stick"] * n)
         self._mode_rows(l, u, 0, mode, us[0])
         prob = osqp.OSQP()
         prob.setup(self._P, self._q, self._csc(self._ax_values(A, B)), l, u, verbose=False, polishing=False,

@@ -98,8 +98,9 @@ def test_family_on_nominal_applies_the_nominal_and_corrects_a_lag():
     r = mpc.solve(xs[0] - [0.002, 0, 0, 0], xs, us, 2)  # 2 mm behind: push harder
     assert r.u[0] > us[0, 0] + 0.005
     assert set(r.statuses) == {"stick", "slide_up", "slide_down"}
-    # the prediction starts at the measured state and obeys the contact offset bound
-    np.testing.assert_allclose(r.x_pred[0], xs[0] - [0.002, 0, 0, 0], atol=1e-6)
+    # the prediction starts at the measured state (to OSQP's eps_abs on the initial-state rows: the deviation
+    # variables are relative to a linearisation point that itself starts there) and obeys the contact offset bound
+    np.testing.assert_allclose(r.x_pred[0], xs[0] - [0.002, 0, 0, 0], atol=2e-5)
     assert np.all(np.abs(r.x_pred[:, 3]) <= body.offset_limit(2) + 1e-5)
 
 
@@ -152,8 +153,11 @@ def test_family_picks_a_sliding_mode_on_the_cone_edge_when_it_is_cheaper():
     body = _box()
     mpc = FamilyMPC(body, MPCConfig(time_limit=1.0, tick_budget=10.0))
     xs, us = _straight(body, mpc.N, mpc.cfg.dt)
+    margin = mpc.cfg.stick_margin * mpc.cfg.cost_scale  # absolute hysteresis, in the objectives' units
+    assert margin > 0.0
     chosen = set()
     for off in ([0, 0.01, 0, 0], [0, -0.01, 0, 0], [0, 0, 0.2, 0], [0, 0, -0.2, 0], [0, 0, 0, 0.02]):
+        mpc.reset()  # unrelated states, not a closed-loop sequence: no previous prediction to linearise about
         r = mpc.solve(xs[0] + off, xs, us, 2)
         assert set(r.objectives) == {"stick", "slide_up", "slide_down"}, r.statuses
         chosen.add(r.mode)
@@ -161,10 +165,30 @@ def test_family_picks_a_sliding_mode_on_the_cone_edge_when_it_is_cheaper():
         assert mpc.cfg.f_min - 1e-4 <= fn <= mpc.cfg.f_max + 1e-4 and abs(ft) <= body.mu * fn + 1e-4
         if r.mode == "stick":
             assert rate == pytest.approx(0.0, abs=1e-6)
-            assert all(r.objectives["stick"] * (1 - mpc.cfg.stick_preference) <= v + 1e-12
+            assert all(r.objectives["stick"] * (1 - mpc.cfg.stick_preference) - margin <= v + 1e-12
                        for v in r.objectives.values())
         else:  # on the cone edge, sliding the way the mode says, and cheaper than sticking by the margin
             sign = 1.0 if r.mode == "slide_down" else -1.0
             assert ft == pytest.approx(sign * body.mu * fn, abs=1e-4) and sign * rate > 1e-4
-            assert r.objectives[r.mode] < (1 - mpc.cfg.stick_preference) * r.objectives["stick"]
+            assert r.objectives[r.mode] < (1 - mpc.cfg.stick_preference) * r.objectives["stick"] - margin
     assert chosen & {"slide_up", "slide_down"}, chosen  # a 1 cm / 0.2 rad error makes sliding worth it
+
+
+@pytest.mark.parametrize("about", ["prediction", "nominal"])
+def test_closed_loop_on_the_model_converges_with_either_linearisation(about):
+    """Ticks against the MPC's own model (Euler rollout of the applied input) from 5 mm / 0.15 rad off a straight
+    nominal: both linearisation points converge; the prediction-based one linearises where the slider is."""
+    body = _box()
+    mpc = FamilyMPC(body, MPCConfig(time_limit=1.0, tick_budget=10.0, linearise_about=about))
+    n, dt = mpc.N, mpc.cfg.dt
+    xs_all, us_all = _straight(body, n + 80, dt)
+    x = xs_all[0] + np.array([0.0, 0.005, 0.15, 0.0])
+    for k in range(80):
+        r = mpc.solve(x, xs_all[k: k + n + 1], us_all[k: k + n], 2)
+        assert not r.fallback, r.statuses
+        if about == "prediction" and k > 0:
+            xl, _ = mpc._linearisation_point(x, xs_all[k + 1: k + n + 2], us_all[k + 1: k + n + 1], 2)
+            np.testing.assert_allclose(xl[0], x, atol=1e-12)  # the next point starts at the state it is given
+        x = _euler_step(body, 2, x, r.u, dt)
+    err = x - xs_all[80]  # within the bench's convergence thresholds after 3.2 s
+    assert np.hypot(err[0], err[1]) < 2e-3 and abs(err[2]) < np.radians(1.0), err
