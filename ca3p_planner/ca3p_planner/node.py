@@ -57,7 +57,8 @@ class PlannerNode(Node):
         p("planner", "ca3p", ParameterDescriptor(description=f"planner variant: {', '.join(PLANNERS)}"))
         p("time_limit", 50.0, _float(0.1, 3600.0, "planning time limit, wall-clock seconds"))
         p("max_nodes", 1500, _int(10, 1_000_000, "tree node cap per plan"))
-        p("seed", -1, _int(-1, 2**31 - 1, "random seed of the planner; -1 = a fresh seed per request"))
+        p("seed", -1, _int(-1, 2**31 - 1, "random seed of the planner (request k uses seed + k - 1); "
+                                          "-1 = a fresh seed per request"))
         p("position_tolerance", 0.0, _float(0.0, 1.0, "default goal position tolerance, m (0 = the scene's); "
                                                        "a request's tolerance > 0 overrides it"))
         p("angle_tolerance", 0.0, _float(0.0, 3.14, "goal angle tolerance, rad (0 = the scene's)"))
@@ -65,6 +66,9 @@ class PlannerNode(Node):
             description="until the first scene message, plan with the scene file's poses"))
         p("target_stale_s", 1.0, _float(0.0, 3600.0, "the target's last measurement may be at most this old, s"))
         p("obstacle_stale_s", 60.0, _float(0.0, 1e6, "an obstacle's last measurement may be at most this old, s"))
+        p("start_workspace_tolerance", 0.02, _float(0.0, 0.1, "a start footprint at most this far out of the "
+                                                            "workspace is planned in a workspace grown to hold "
+                                                            "it (0 = refused), m"))
         p("scene_topic", names.SCENE_STATE, ParameterDescriptor(description="scene-state MarkerArray topic"))
         g = self.get_parameter
         self.template = load_scene(g("scene_file").value)
@@ -74,7 +78,8 @@ class PlannerNode(Node):
             max_nodes=int(g("max_nodes").value), seed=None if seed < 0 else seed,
             position_tolerance=float(g("position_tolerance").value), angle_tolerance=float(g("angle_tolerance").value),
             use_file_poses=bool(g("use_file_poses").value), target_stale_s=float(g("target_stale_s").value),
-            obstacle_stale_s=float(g("obstacle_stale_s").value))
+            obstacle_stale_s=float(g("obstacle_stale_s").value),
+            start_workspace_tolerance=float(g("start_workspace_tolerance").value))
         self.service = PlanningService(self.template, settings)
         self.add_on_set_parameters_callback(self.on_set_parameters)
         self.service.warm_up()
@@ -92,7 +97,7 @@ class PlannerNode(Node):
     _SETTINGS = {"planner": "planner", "time_limit": "time_limit_s", "max_nodes": "max_nodes", "seed": "seed",
                  "position_tolerance": "position_tolerance", "angle_tolerance": "angle_tolerance",
                  "use_file_poses": "use_file_poses", "target_stale_s": "target_stale_s",
-                 "obstacle_stale_s": "obstacle_stale_s"}
+                 "obstacle_stale_s": "obstacle_stale_s", "start_workspace_tolerance": "start_workspace_tolerance"}
 
     def on_set_parameters(self, params) -> SetParametersResult:
         """Planner settings change at run time (the next request uses them); the scene file does not."""
@@ -139,6 +144,8 @@ class PlannerNode(Node):
             response.plan = Path()
             response.plan.header.frame_id = names.WORLD_FRAME
             return response
+        if not self.context.ok():
+            return response
         the_plan = outcome.result.plan
         the_plan.plan_id = self._last_plan_id = max(self.now_ns(), self._last_plan_id + 1)
         path = plan_to_path(the_plan)
@@ -150,6 +157,8 @@ class PlannerNode(Node):
         return response
 
     def _publish_status(self, code, message, request_id, goal, plan_id: int = 0, stats=None) -> None:
+        if not self.context.ok():  # shutting down (Ctrl-C ended a request in flight): nothing can be published
+            return
         text = f"/plan request {request_id}: {PlanCode(code).value}: {message}"
         if code is PlanCode.OK:  # one call site per severity: rclpy refuses to mix them at one site
             self.get_logger().info(text)
@@ -160,6 +169,7 @@ class PlannerNode(Node):
 
     def destroy_node(self):
         self.service.close()
+        self.service.stop_resource_tracker()  # the node's process ends next: leave no child behind
         super().destroy_node()
 
 

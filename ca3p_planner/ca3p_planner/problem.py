@@ -13,11 +13,18 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 from ca3p_msgs_py.errors import PlanCode, PlanningError
-from ca3p_msgs_py.scene import Scene, Tolerance
+from ca3p_msgs_py.geometry import penetration_depth
+from ca3p_msgs_py.scene import FIXED, Scene, Tolerance
 from ca3p_msgs_py.scene_io import target_placement_problem
 
 #: Planner names accepted by :func:`ca3p_planner.planner.plan`.
 PLANNERS = ("ca3p", "ca3p-s", "rrtc")
+
+#: m: how far the target may overlap a *movable* obstacle at the start of a problem. A replan starts
+#: where execution left off, often with the target touching an obstacle it pushed; measured poses
+#: (perception's noise is about 0.5 mm) then show a little overlap. Deeper overlap, or any overlap
+#: with a fixed obstacle, is an invalid start.
+START_CONTACT_TOLERANCE = 0.003
 
 #: Weights of the distance metric on ``(x, y, theta)``: m, m, m/rad (half the slider diagonal).
 METRIC_WEIGHTS = np.array([1.0, 1.0, 0.0695])
@@ -80,14 +87,22 @@ def make_problem(scene: Scene, start=None, goal=None, tolerance: Tolerance | Non
     """Build and check a planning problem; ``start``/``goal`` default to the scene's target and goal poses.
 
     Raises :class:`PlanningError` with ``INVALID_START`` (start not finite, target footprint outside the
-    workspace, overlapping any obstacle) or ``INVALID_GOAL`` (goal not finite, outside the workspace, or
+    workspace, overlapping a fixed obstacle, or a movable one by more than :data:`START_CONTACT_TOLERANCE`:
+    touching a movable obstacle is a valid start) or ``INVALID_GOAL`` (goal not finite, outside the workspace, or
     overlapping a fixed obstacle).
     """
     start = _as_pose(scene.target.pose if start is None else start, "start", PlanCode.INVALID_START)
     goal = _as_pose(scene.goal.pose if goal is None else goal, "goal", PlanCode.INVALID_GOAL)
-    problem = target_placement_problem(scene, start, fixed_only=False)
+    problem = target_placement_problem(scene, start, fixed_only=True)
     if problem:
         raise PlanningError(PlanCode.INVALID_START, f"start {problem}")
+    poly = scene.target.polygon(start)
+    for b in scene.obstacles:
+        depth = penetration_depth(poly, b.polygon())
+        if b.kind != FIXED and depth > START_CONTACT_TOLERANCE:
+            raise PlanningError(PlanCode.INVALID_START, f"start at {np.round(start, 4).tolist()} overlaps the "
+                                f"{b.kind} obstacle {b.name!r} by {depth * 1e3:.1f} mm (more than "
+                                f"{START_CONTACT_TOLERANCE * 1e3:.0f} mm of contact)")
     problem = target_placement_problem(scene, goal, fixed_only=True)
     if problem:
         raise PlanningError(PlanCode.INVALID_GOAL, f"goal {problem}")

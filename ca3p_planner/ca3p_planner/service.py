@@ -14,6 +14,7 @@ limit counts wall time.
 
 from __future__ import annotations
 
+import gc
 import math
 import multiprocessing
 import signal
@@ -21,7 +22,9 @@ import threading
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, replace
+from multiprocessing import resource_tracker
 
+import numpy as np
 from ca3p_msgs_py.errors import PlanCode, PlanningError
 from ca3p_msgs_py.scene import Scene, Tolerance
 
@@ -39,12 +42,17 @@ class ServiceSettings:
     planner: str = "ca3p"
     time_limit_s: float = 50.0
     max_nodes: int = 1500
-    seed: int | None = None  # None: a fresh seed per request
+    #: None: a fresh seed per request; else request k (1, 2, ...) plans with ``seed + k - 1``: a run is
+    #: reproducible, and a request retried after a failure (same start) is not doomed to the same search
+    seed: int | None = None
     position_tolerance: float = 0.0  # m; 0 = the scene's goal.tolerance.position
     angle_tolerance: float = 0.0  # rad; 0 = the scene's goal.tolerance.angle
     use_file_poses: bool = True  # the file's poses stand in until the first scene message
     target_stale_s: float = 1.0  # the target's last measurement may be at most this old
     obstacle_stale_s: float = 60.0  # an obstacle's (merely hidden) last measurement may be this old
+    #: m: a start whose target footprint sticks out of the workspace by at most this much (a tracking error
+    #: near the edge carried it there) is planned in a workspace grown just enough to hold it; 0: refused
+    start_workspace_tolerance: float = 0.02
 
     def __post_init__(self):
         if self.planner not in PLANNERS:
@@ -61,6 +69,31 @@ class PlanOutcome:
     goal: tuple | None
     result: PlanResult | None = None
     scene: Scene | None = None  # the planning scene used
+
+
+def request_seed(seed: int | None, request_id: int) -> int | None:
+    """The planner seed of request ``request_id`` (1, 2, ...): ``seed + request_id - 1`` (None stays None)."""
+    return None if seed is None else int(seed) + max(0, int(request_id) - 1)
+
+
+def grown_workspace(scene: Scene, start, tolerance: float) -> Scene:
+    """``scene`` with its workspace grown to hold the target's footprint at ``start`` (plus 1 mm), when that
+    footprint leaves the workspace by no more than ``tolerance`` m; otherwise ``scene`` unchanged (and the
+    problem check refuses a start farther out). The goal and the rest of the plan may then use the band."""
+    try:
+        poly = scene.target.polygon(np.asarray(start, float).reshape(3))
+    except (TypeError, ValueError):
+        return scene
+    if not np.all(np.isfinite(poly)) or tolerance <= 0:
+        return scene
+    (xl, xh), (yl, yh) = scene.workspace_x, scene.workspace_y
+    lo, hi = poly.min(axis=0), poly.max(axis=0)
+    out = max(xl - lo[0], yl - lo[1], hi[0] - xh, hi[1] - yh)
+    if out <= 0 or out > tolerance:
+        return scene
+    m = 0.001
+    return replace(scene, workspace_x=(min(xl, float(lo[0]) - m), max(xh, float(hi[0]) + m)),
+                   workspace_y=(min(yl, float(lo[1]) - m), max(yh, float(hi[1]) + m)))
 
 
 def _worker_init() -> None:
@@ -93,6 +126,7 @@ class PlanningService:
         self._busy = False
         self._requests = 0
         self._pool: ProcessPoolExecutor | None = None
+        self._closed = False
 
     # -- the planning scene ---------------------------------------------------------------
     @property
@@ -149,25 +183,35 @@ class PlanningService:
         try:
             scene = self.planning_scene(now_s)
             start = scene.target.pose if start is None else start
+            grown = grown_workspace(scene, start, self.settings.start_workspace_tolerance)
+            note = "" if grown is scene else (f" (the start sticks out of the workspace: planned in x "
+                                              f"{np.round(grown.workspace_x, 4).tolist()}, y "
+                                              f"{np.round(grown.workspace_y, 4).tolist()})")
+            scene = grown
             tol = self.tolerance(request_tolerance)
             make_problem(scene, start, goal, tol)  # fail fast, in this process, on invalid input
             s = self.settings
-            options = PlannerOptions(time_limit=s.time_limit_s, max_nodes=s.max_nodes, seed=s.seed)
+            options = PlannerOptions(time_limit=s.time_limit_s, max_nodes=s.max_nodes,
+                                     seed=request_seed(s.seed, request_id))
             result = self._submit(scene, s.planner, options, start, goal, tol)
             if result.plan is None:
                 why = (f"no plan within the time limit of {s.time_limit_s} s" if result.code is PlanCode.TIMEOUT
                        else f"no plan within the node cap of {s.max_nodes} nodes")
                 return PlanOutcome(result.code, why, request_id, goal, result, scene)
-            message = f"plan with {len(result.plan.steps)} steps"
+            message = f"plan with {len(result.plan.steps)} steps{note}"
             return PlanOutcome(PlanCode.OK, message, request_id, goal, result, scene)
         except PlanningError as exc:
             return PlanOutcome(exc.code, exc.message, request_id, goal)
+        except (RuntimeError, BrokenProcessPool) as exc:  # the node shuts down (no new futures) or the worker died
+            return PlanOutcome(PlanCode.BUSY, f"the planning worker is not available: {exc}", request_id, goal)
         finally:
             with self._lock:
                 self._busy = False
 
     def _submit(self, *args) -> PlanResult:
         for attempt in range(2):
+            if self._closed:
+                raise RuntimeError("the planning service is closed")
             if self._pool is None:
                 self._pool = _new_pool()
             try:
@@ -185,12 +229,30 @@ class PlanningService:
         self._pool.submit(math.sqrt, 1.0).result()
 
     def close(self) -> None:
-        if self._pool is not None:
-            processes = list(getattr(self._pool, "_processes", {}).values())
-            self._pool.shutdown(wait=False, cancel_futures=True)
+        """End the worker (a plan still running with it: its request answers ``busy``); no new one starts."""
+        self._closed = True
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            processes = list(getattr(pool, "_processes", {}).values())
+            pool.shutdown(wait=False, cancel_futures=True)
             for proc in processes:  # a plan still running would keep the worker alive: end it
                 proc.terminate()
-            self._pool = None
+            for proc in processes:  # and wait for it, so that the node leaves no process behind when it exits
+                proc.join(2.0)
+                if proc.is_alive():
+                    proc.kill()
+                    proc.join(1.0)
+            pool.shutdown(wait=True)  # the worker is gone: its management thread and queues end now
+            del pool
+            gc.collect()  # the queues' semaphores unregister from the resource tracker now, not at exit
+
+    @staticmethod
+    def stop_resource_tracker() -> None:
+        """At process exit: stop and reap the spawn context's resource tracker (a child of this process), which
+        would otherwise outlive the node as a zombie in its process group."""
+        stop = getattr(resource_tracker._resource_tracker, "_stop", None)
+        if stop is not None:
+            stop()
 
     def with_settings(self, **changes) -> None:
         self.settings = replace(self.settings, **changes)

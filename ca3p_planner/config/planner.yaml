@@ -5,10 +5,11 @@ ca3p_planner:
     planner: ca3p                   # ca3p | ca3p-s | rrtc
     time_limit: 50.0                # s, wall clock
     max_nodes: 1500
-    seed: -1                        # -1: a fresh seed per request
+    seed: -1                        # -1: a fresh seed per request; else request k uses seed + k - 1
     position_tolerance: 0.0         # m; 0 = the scene's goal.tolerance.position
     angle_tolerance: 0.0            # rad; 0 = the scene's goal.tolerance.angle
     use_file_poses: true            # plan with the file's poses until the first scene message
     target_stale_s: 1.0             # s
     obstacle_stale_s: 60.0          # s
+    start_workspace_tolerance: 0.02 # m: a start footprint this far out of the workspace is planned in a grown one
     scene_topic: scene/state

@@ -222,10 +222,92 @@ def _readme_snippet() -> str:
 
 def test_readme_python_client_snippet_runs(tmp_path):
     with ProcessGroup(log_dir=tmp_path) as group:
-        _planner(group, "scene_file:=paper_scene4", "seed:=2", "time_limit:=30.0")
+        planner = _planner(group, "scene_file:=paper_scene4", "seed:=2", "time_limit:=30.0")
         script = tmp_path / "snippet.py"
         script.write_text(_readme_snippet())
         out = subprocess.run([sys.executable, str(script)], env=ros_environment(), capture_output=True, text=True,
                              timeout=90)
         assert out.returncode == 0, out.stdout + out.stderr + group.logs()
         assert re.search(r"poses: [1-9]\d+", out.stdout), out.stdout
+        # Ctrl-C ends the node and its planning worker: nothing is left for SIGKILL, no traceback
+        assert planner.stop() == 0 and not planner.killed, group.logs()
+        for noise in ("Traceback", "never retrieved", "leaked", "Exception ignored"):
+            assert noise not in planner.log_text(), group.logs()
+
+
+def test_a_start_touching_a_movable_obstacle_is_valid_but_deep_overlap_or_a_fixed_one_is_not():
+    """A replan starts where execution left off, often with the target against an obstacle it pushed."""
+    from ca3p_msgs_py.errors import PlanCode, PlanningError
+    from ca3p_planner.problem import START_CONTACT_TOLERANCE, make_problem
+
+    half = math.pi / 2
+    scene = load_scene("paper_scene0").with_poses({"box_2": (0.25, 0.25, half)})  # parallel to the target
+    for overlap in (0.0, 0.001, START_CONTACT_TOLERANCE - 0.0005):  # box_2 spans y 0.215..0.285
+        problem = make_problem(scene, (0.25, 0.215 - 0.035 + overlap, half))
+        assert problem.start[1] == pytest.approx(0.18 + overlap)
+    with pytest.raises(PlanningError) as info:
+        make_problem(scene, (0.25, 0.18 + START_CONTACT_TOLERANCE + 0.002, half))
+    assert info.value.code is PlanCode.INVALID_START and "box_2" in info.value.message and "mm" in info.value.message
+    fixed = load_scene("paper_scene1")  # the hexagon at (0.25, 0.3) is fixed; its lower edge is at y 0.248
+    with pytest.raises(PlanningError) as info:
+        make_problem(fixed, (0.25, 0.3 - 0.051962 - 0.035 + 0.001, half))
+    assert info.value.code is PlanCode.INVALID_START and "hexagon" in info.value.message
+
+
+def test_a_start_a_little_out_of_the_workspace_is_planned_in_a_grown_one_and_far_out_is_refused():
+    """A tracking error near the edge (the goal is 15 mm from it) can leave the target's corner outside."""
+    from ca3p_msgs_py.errors import PlanCode, PlanningError
+    from ca3p_planner.planner import plan
+    from ca3p_planner.problem import PlannerOptions
+    from ca3p_planner.service import grown_workspace
+
+    scene = load_scene("paper_scene0")
+    start = (0.3747, 0.442, -2.2612)  # seen in a closed-loop run: a corner 7.2 mm beyond y = 0.5
+    with pytest.raises(PlanningError, match="outside the workspace"):
+        plan(scene, "ca3p", PlannerOptions(seed=1, time_limit=5.0), start=start)
+    grown = grown_workspace(scene, start, 0.02)
+    assert grown.workspace_x == scene.workspace_x and grown.workspace_y[0] == scene.workspace_y[0]
+    assert grown.workspace_y[1] == pytest.approx(0.5082, abs=2e-4)  # the corner plus 1 mm
+    result = plan(grown, "ca3p", PlannerOptions(seed=1, time_limit=30.0), start=start)
+    assert result.code is PlanCode.OK and result.plan is not None
+    assert grown_workspace(scene, start, 0.005) is scene  # beyond the tolerance: unchanged, so refused
+    assert grown_workspace(scene, scene.target.pose, 0.02) is scene  # inside: unchanged
+
+
+def test_each_request_gets_its_own_seed_so_a_retry_is_not_the_same_search():
+    """With a fixed seed, request k plans with seed + k - 1: a run replays, a retried request searches anew."""
+    from ca3p_planner.service import PlanningService, ServiceSettings, request_seed
+
+    assert [request_seed(5, k) for k in (1, 2, 3)] == [5, 6, 7] and request_seed(None, 4) is None
+    scene = load_scene("paper_scene4")
+
+    def two_plans():
+        service = PlanningService(scene, ServiceSettings(seed=2, time_limit_s=30.0))
+        try:
+            out = [service.handle(service.next_request_id(), None, scene.goal.pose, 0.0, 0.0) for _ in range(2)]
+        finally:
+            service.close()
+        assert all(o.result is not None and o.result.plan is not None for o in out), [o.message for o in out]
+        return [[s.pose for s in o.result.plan.steps] for o in out]
+
+    first, again = two_plans(), two_plans()
+    assert first == again  # reproducible
+    assert first[0] != first[1]  # the second request (same start and goal) did not repeat the first search
+
+
+def test_ctrl_c_while_a_plan_is_being_computed_ends_the_node_cleanly(ros, tmp_path):
+    """The worker is ended with the node; the request in flight gets no reply into a destroyed node."""
+    scene = load_scene("paper_scene1")  # its plans take tens of seconds: the request is still running
+    with ProcessGroup(log_dir=tmp_path) as group:
+        planner = _planner(group, "scene_file:=paper_scene1", "seed:=1", "time_limit:=60.0")
+        client = Client(scene)
+        try:
+            assert client.client.wait_for_service(timeout_sec=20.0)
+            future = client.client.call_async(make_plan_request(scene.goal.pose))
+            time.sleep(3.0)
+            assert not future.done(), "the plan came too fast to test a stop while planning"
+            assert planner.stop() == 0 and not planner.killed, group.logs()
+        finally:
+            client.close()
+        for noise in ("Traceback", "never retrieved", "leaked", "Exception ignored", "Destroyable"):
+            assert noise not in planner.log_text(), group.logs()
