@@ -12,9 +12,12 @@ The bringup feeds a :class:`RunMonitor` with what it receives, already decoded:
 and asks :meth:`RunMonitor.update` with the current time (sim time, s) whether the run has ended.
 The run ends with
 
-- success (``goal_reached``) when the target has stayed within the scene's
-  ``goal.execution_tolerance`` for ``settle_s``, or is within it when the controller reports
-  ``success``;
+- success (``goal_reached``) when the controller reports ``success`` (its plan executed and the rod
+  retreated from the target) and the target is within the scene's ``goal.execution_tolerance``;
+  without any controller status (no controller in the node set: a real robot, a replay), when the
+  target has stayed within the tolerance for ``settle_s``. A target that passes through the
+  tolerance while the controller is still executing is not a success: the plan goes on and may
+  carry it out again;
 - failure when the controller reports a result other than ``success`` (``controller: <result>``),
   when it reports ``success`` but the target stays outside the tolerance for ``settle_s`` more
   (``controller_success_off_goal``), or when ``time_limit_s`` has passed since the goal was sent
@@ -190,8 +193,8 @@ class RunMonitor:
         dp, da = self.errors()
         inside = self.within_tolerance()
         result = self.controller.result
-        if inside and (result == "success" or (self._inside_since is not None
-                                                and t - self._inside_since >= self.settle_s)):
+        settled = self._inside_since is not None and t - self._inside_since >= self.settle_s
+        if inside and (result == "success" or (self.controller.received == 0 and settled)):
             return self.end(True, "goal_reached", EXIT_SUCCESS,
                             f"target within {tol.position} m / {tol.angle} rad of the goal "
                             f"({dp:.4f} m, {da:.3f} rad)", t)

@@ -11,7 +11,7 @@ record_file: run.mcap
 nodes: [sim, perception, planner, controller]   # started by default, in this order
 ready_timeout: 90.0          # wall s for all started nodes to come up (planner warm-up included)
 goal_wait: 10.0              # wall s to wait for the controller's (and recorder's) goal subscription to match
-settle: 0.5                  # sim s the target must stay within goal.execution_tolerance
+settle: 0.5                  # sim s the target must stay within goal.execution_tolerance (no controller started; else its success counts)
 finish_wait: 5.0             # sim s, after the goal is reached, for the controller to retreat and report
 stop_timeout: 10.0           # wall s each process gets after SIGINT before SIGTERM / SIGKILL
 progress_period: 5.0         # wall s between progress lines when stdout is not a terminal (a terminal: 0.2 s, \r)

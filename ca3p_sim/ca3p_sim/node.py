@@ -149,6 +149,8 @@ class SimNode(Node):
                     return
             self._run()
         except Exception as exc:  # noqa: BLE001 - report, then end the process cleanly
+            if not self.context.ok():  # Ctrl-C / SIGTERM shut the context down under a publish: a normal end
+                return
             self.get_logger().error(f"simulation loop failed: {exc!r}")
             self._stop.set()
             rclpy.try_shutdown()

@@ -89,6 +89,24 @@ def test_controller_success_on_goal_is_immediate_and_off_goal_fails():
     assert out.reason == "controller_success_off_goal" and not out.success and "0.0300 m" in out.message
 
 
+def test_a_target_inside_the_tolerance_while_the_controller_still_executes_is_not_yet_success():
+    """The controller is mid-plan: the target may pass through the goal and be carried out again."""
+    mon = rm.RunMonitor(SCENE, time_limit_s=60.0, settle_s=0.5)
+    mon.start(0.0)
+    inside = (GOAL[0], GOAL[1] - 0.004, 0.0)
+    for k in range(40):  # 4 s inside, far longer than settle_s, with the controller pushing
+        t = 0.1 * k
+        mon.on_poses(t, {"target": inside})
+        mon.on_controller(t, {"phase": "push", "result": "", "replans": 0})
+        assert mon.update(t) is None
+    mon.on_controller(4.0, {"phase": "retreat", "result": ""})
+    assert mon.update(4.0) is None
+    mon.on_controller(4.5, {"phase": "done", "result": "success"})
+    out = mon.update(4.5)
+    assert out.success and out.reason == "goal_reached" and out.t == pytest.approx(4.5)
+    assert mon.summary()["time_to_goal_s"] == pytest.approx(4.5)
+
+
 def test_time_limit_counts_from_the_goal():
     mon = rm.RunMonitor(SCENE, time_limit_s=10.0)
     assert mon.update(100.0) is None  # no goal sent yet: never ends by itself

@@ -1,9 +1,10 @@
 """WORK IN PROGRESS, not collected by pytest (the file name does not start with ``test_``).
 
-The end-to-end retrieval test of issue 8. It fails today: on paper_scene0 the rod hides the target's
-marker during the push, the controller's perception goes stale and the replans are refused with
-``stale_scene`` (see the closing note of the first session). Rename this file to
-``test_end_to_end.py`` once the retrieval succeeds; until then it counts for nothing.
+It passes some of the time, not reliably: 1 of 4 runs passed on 13 Dec (seed 0: 35.8 sim s, no replan,
+3.0 mm / 1.6 deg, 97 s wall); the others failed because the planner found no replan (node cap, 50 s
+timeouts) or because tracking errors near the goal pushed the target's corner past the workspace edge
+(y = 0.5 m; the goal is 15 mm inside it). Rename it to ``test_end_to_end.py`` once paper_scene0 succeeds
+reliably.
 
 End to end: ``ca3p-bringup`` retrieves the target on a paper scene with perception in the loop, records
 the run, and perception run again on the recording's replay reproduces the recorded scene states.
@@ -51,10 +52,12 @@ from ca3p_msgs_py.scene_io import load_scene
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 SCENE = "paper_scene0"
-SEED = 1
+SEED = 0
 CAMERA_RATE = 15.0  # Hz of sim time
-TIME_LIMIT = 90.0  # sim s from the goal; the plan (0.5 m, 3 face switches) takes ~35 s, one replan ~60 s
-BRINGUP_WALL_TIMEOUT = 300.0  # s; the bringup's own limits (ready 90 s wall, TIME_LIMIT sim) end it before
+#: sim s from the goal. Measured with seed 0: the target at the goal after 65.7 s (six replans: the rod hides
+#: the marker while it turns the target, segments end short of their ends); each replan costs 5-20 s of planning.
+TIME_LIMIT = 150.0
+BRINGUP_WALL_TIMEOUT = 400.0  # s; the bringup's own limits (ready 90 s wall, TIME_LIMIT sim) end it before
 #: Recording size bound, MB (1e6 bytes) per minute of sim time in the file (first to last /clock).
 #: Measured on this scene without the debug image: 22.9 MB for 46.4 sim s (30 MB/min, pushing) and
 #: 24.3 MB for 91.3 sim s (16 MB/min, mostly standing still); the camera's PNG images are 88 % of the
@@ -155,6 +158,11 @@ def check_run(processes, scene, out: Path, code: int, bringup_args: list[str]) -
                      for k, p in summary.get("node_logs", {}).items() if Path(p).is_file())
     assert code == 0, f"exit {code}: {summary.get('reason')}: {summary.get('message')}\n{logs}"
     assert summary["success"] is True and summary["reason"] == "goal_reached"
+    assert summary["controller_result"] == "success"  # the controller finished (rod retreated), not mid-plan
+    # a clean stop: no node publishes into a context Ctrl-C already shut down, none needed SIGKILL
+    for name, log in summary.get("node_logs", {}).items():
+        assert "context is invalid" not in Path(log).read_text(errors="replace"), f"{name} at exit:\n{logs}"
+    assert not [k for k, p in summary["processes"].items() if p["killed"]], summary["processes"]
 
     # 1. the target within the execution tolerance: the summary and the recorded ground truth
     tol = scene.goal.execution_tolerance
