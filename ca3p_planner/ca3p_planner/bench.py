@@ -139,6 +139,8 @@ def write_table(trials: list[dict], scenes: list[str], planners: list[str], path
         if what == "success":
             ours = f"{len(ok)}/{len(rows)}"
             ref = f" ({paper['success'][idx]}/30)" if idx is not None and paper else ""
+        elif what == "planned":
+            ours, ref = f"{sum(bool(t.get('planned')) for t in rows)}/{len(rows)}", ""
         elif what == "time":
             times = [t["planning_time_s"] for t in ok]
             ours = f"{_fmt(times)} (med {statistics.median(times):.2f})" if times else "–"
@@ -155,7 +157,8 @@ def write_table(trials: list[dict], scenes: list[str], planners: list[str], path
              f"Caps: {caps['time_limit_s']} s wall clock, {caps['max_nodes']} nodes; success = validated plan. "
              "Ours first, the paper's Table I in brackets (i7-12700). Time: mean±std (median), s; length: m.", "",
              head.rstrip("\n")]
-    for what, label in (("success", "Success"), ("time", "Planning time (s)"), ("length", "Track length (m)")):
+    for what, label in (("success", "Success"), ("planned", "Plans found (before validation)"),
+                        ("time", "Planning time (s)"), ("length", "Track length (m)")):
         for planner in planners:
             lines.append(f"| {label} {planner} | " + " | ".join(cell(planner, s, what) for s in scenes) + " |")
     text = "\n".join(lines) + "\n"
