@@ -8,9 +8,8 @@ scene 4 cannot be left at all (a 19 mm gap ahead, a 0.138 m turning radius, the 
 edge). Every step of an edge goes through the interaction model and the edge is rejected
 on any contact with ANY obstacle (the baseline never pushes): the target must keep a gap of
 ``CONTACT_GAP`` to every obstacle, the rod must fit, and the workspace bounds hold. Nearest vertex by
-Dubins length over its faces (vectorised over the tree); edges are cut at ``MAX_EDGE`` of arc length, except that
-a goal sample (goal bias as CA3P's) first tries the whole Dubins path to the goal; the node cap counts the
-RRT's vertices (edge ends), the time limit counts wall clock.
+Dubins length over its faces (vectorised over the tree); edges are cut at ``MAX_EDGE`` of arc length; goal bias as
+CA3P's; the node cap counts the RRT's vertices (edge ends), the time limit counts wall clock.
 """
 
 from __future__ import annotations
@@ -182,12 +181,9 @@ class RRTc:
             if self.time_up():
                 reason = "time_limit"
                 break
-            q, is_goal = self.sample()
+            q, _ = self.sample()
             self.counts["samples"] += 1
-            near = self.nearest(q)
-            new = self.extend(near, q, to_goal=True) if is_goal else None  # a goal sample first tries to arrive
-            if new is None:
-                new = self.extend(near, q, to_goal=False)
+            new = self.extend(self.nearest(q), q, to_goal=False)
             if new is not None and self.problem.goal_reached(self.tree.pose[new]):
                 return self._result(new, "goal")
         return self._result(None, reason)
