@@ -1,6 +1,8 @@
 """WORK IN PROGRESS, not collected by pytest (the file name does not start with ``test_``).
 
-It passes some of the time, not reliably: 1 of 4 runs passed on 13 Dec (seed 0: 35.8 sim s, no replan,
+It passes some of the time, not reliably: 1 of 4 runs passed on 13 Dec with an MPC linearised about its
+shifted prediction, 1 of 2 with the nominal linearisation (the second ran out of its 150 sim s after 2
+replans, the target 0.26 m from the goal). Earlier: (seed 0: 35.8 sim s, no replan,
 3.0 mm / 1.6 deg, 97 s wall); the others failed because the planner found no replan (node cap, 50 s
 timeouts) or because tracking errors near the goal pushed the target's corner past the workspace edge
 (y = 0.5 m; the goal is 15 mm inside it). Rename it to ``test_end_to_end.py`` once paper_scene0 succeeds
