@@ -23,6 +23,7 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, replace
 from multiprocessing import resource_tracker
+from multiprocessing import util as mp_util
 
 import numpy as np
 from ca3p_msgs_py.errors import PlanCode, PlanningError
@@ -250,6 +251,11 @@ class PlanningService:
     def stop_resource_tracker() -> None:
         """At process exit: stop and reap the spawn context's resource tracker (a child of this process), which
         would otherwise outlive the node as a zombie in its process group."""
+        # first release what the tracker still tracks (the pool's queue semaphores): their finalizers unlink and
+        # unregister them; stopped before that, the tracker reports them as leaked and unlinks them itself,
+        # and the finalizers at exit then fail on names that are gone
+        gc.collect()
+        mp_util._run_finalizers(0)
         stop = getattr(resource_tracker._resource_tracker, "_stop", None)
         if stop is not None:
             stop()
