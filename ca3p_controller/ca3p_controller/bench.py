@@ -57,7 +57,7 @@ TARGET_P99_MS, TARGET_CONVERGE_S, TARGET_CURVED_MM, TARGET_KICK = 10.0, 3.0, 2.0
 def box_body(scene_name: str = "paper_scene4") -> tuple[PushedBody, float]:
     """The target of a shipped scene as the MPC's model, and the scene's object height."""
     scene = load_scene(scene_name)
-    return PushedBody.from_body(scene.target, scene.target.mass, scene.friction.pusher_slider), scene.object_height
+    return PushedBody.target_of(scene), scene.object_height
 
 
 def straight_plan(body: PushedBody, length: float = 0.2, face: int = 2, pose=(0.1, 0.25, 0.0)) -> Plan:

@@ -98,7 +98,7 @@ class ControllerNode(Node):
                               max_obstacle_deviation=float(g("max_obstacle_deviation")),
                               stale_time=float(g("stale_time")), max_lag=float(g("max_lag")))
         camera = load_tabletop(g("tabletop") or None).camera.position
-        body = PushedBody.from_body(self.scene.target, self.scene.target.mass, self.scene.friction.pusher_slider)
+        body = PushedBody.target_of(self.scene)
         clear_height = max(b.height for b in self.scene.bodies)  # the rod moves over the tallest body
         self.supervisor = RunSupervisor(body, clear_height, SupervisorConfig(
             max_replans=int(g("max_replans")), max_plan_failures=int(g("max_plan_failures")),

@@ -85,7 +85,7 @@ class CA3P:
         self.t0 = time.perf_counter() if t0 is None else t0
         scene = problem.scene
         self.model = InteractionModel(scene, two_way=two_way)
-        self.body = PushedBody.from_body(scene.target, scene.target.mass, scene.friction.pusher_slider)
+        self.body = PushedBody.target_of(scene)
         self.reach = ReachableSets(self.body)
         self.steer = FlatSteer(self.body)
         self.checker = PathChecker(scene, self.body)

@@ -153,6 +153,11 @@ class PushedBody:
             mu=float(mu),
         )
 
+    @classmethod
+    def target_of(cls, scene) -> PushedBody:
+        """The ``scene``'s target as the pushed body, at the scene's pusher-slider friction."""
+        return cls.from_body(scene.target, scene.target.mass, scene.friction.pusher_slider)
+
     @property
     def A(self) -> np.ndarray:
         """Limit-surface matrix ``scale * diag(1, 1, 1/c^2)`` (3, 3)."""

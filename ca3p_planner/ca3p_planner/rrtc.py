@@ -45,7 +45,7 @@ class RRTc:
         self.t0 = time.perf_counter() if t0 is None else t0
         scene = problem.scene
         self.model = InteractionModel(scene, two_way=True)
-        self.body = PushedBody.from_body(scene.target, scene.target.mass, scene.friction.pusher_slider)
+        self.body = PushedBody.target_of(scene)
         self.steer = FlatSteer(self.body)
         self.checker = PathChecker(scene, self.body)
         self.face = start_face(self.body)

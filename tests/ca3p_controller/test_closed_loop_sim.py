@@ -41,7 +41,7 @@ class Tick:
 
 
 def _body(scene) -> PushedBody:
-    return PushedBody.from_body(scene.target, scene.target.mass, scene.friction.pusher_slider)
+    return PushedBody.target_of(scene)
 
 
 def _sub_plan(plan: Plan, a: int, b: int) -> Plan:

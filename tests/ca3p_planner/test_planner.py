@@ -20,7 +20,7 @@ EPS = 1e-9
 def check_physical(the_plan, scene):
     """Every step: force in the cone and within the limit, sliding only on the cone edge, offset on the face,
     the pose after a step on one face consistent with the contact offset, obstacles recorded by name."""
-    body = PushedBody.from_body(scene.target, scene.target.mass, scene.friction.pusher_slider)
+    body = PushedBody.target_of(scene)
     mu = scene.friction.pusher_slider
     movable = sorted(b.name for b in scene.obstacles if b.kind == MOVABLE)
     steps = the_plan.steps

@@ -13,7 +13,7 @@ from ca3p_planner.reachable import ReachableSets, wrapped_diff
 @pytest.fixture(scope="module")
 def reach():
     scene = load_scene("paper_scene4")
-    return ReachableSets(PushedBody.from_body(scene.target, scene.target.mass, scene.friction.pusher_slider))
+    return ReachableSets(PushedBody.target_of(scene))
 
 
 def test_vertices_are_full_force_step_ends(reach):

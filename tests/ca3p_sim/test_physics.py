@@ -53,7 +53,7 @@ def _angle_deg(a, b) -> float:
 def test_push_matches_the_limit_surface_model(worlds, offset):
     scene = scene_with("paper_scene0")
     w = worlds(scene)
-    pushed = PushedBody.from_body(scene.target, scene.target.mass, scene.friction.pusher_slider)
+    pushed = PushedBody.target_of(scene)
     meas, pred, force = _push(w, "target", pushed, offset)
     assert np.hypot(*meas[:2]) > 0.025  # m over 1.2 s: it did move with the rod
     assert _angle_deg(meas[:2], pred[:2]) < 5.0
