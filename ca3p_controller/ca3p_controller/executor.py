@@ -1,14 +1,16 @@
 """Execution of a whole plan: a pure state machine the controller node drives with ``tick``.
 
-Phases (:class:`Phase`): ``approach`` (free motion of the rod to a pre-contact point ``standoff`` short of
-the first contact, lifted over the bodies unless it is low, close and the straight path keeps the rod clear of
-the target footprint), ``contact`` (slow motion along the face's inward normal until the rod touches),
-``push`` (MPC tracking of the face segment's re-timed nominal; after its duration the MPC holds the end state
-until the target is within ``end_tolerance`` / ``end_angle_tolerance``, at most ``settle_time``, else
-``tracking_error``), ``switch`` (a short diagonal retreat up and back, lift above the bodies, move over the
-next face's pre-contact point, lower; then ``contact`` and ``push`` again), ``retreat`` (final retreat and
-lift), ``done``; ``failed`` with an explicit :class:`Failure` and ``replan_needed``. A rod that does not
-move while commanded (free motion and the slow approach) fails with ``blocked`` after ``stuck_time``.
+Phases (:class:`Phase`): ``approach`` (free motion of the rod to a pre-contact point ``standoff`` short of the
+first contact, lifted over the bodies unless it is low, close and the straight path keeps the rod clear of the
+target footprint), ``contact`` (slow motion along the face's inward normal until the rod touches), ``push`` (MPC
+tracking of the face segment's re-timed nominal; after its duration the MPC holds the end state until the target
+is within ``end_tolerance`` / ``end_angle_tolerance``, at most ``settle_time``, or until the MPC holds the rod
+still for ``stall_time`` (no push brings the target closer); then it ends within the ``end_fail_*`` /
+``stall_*`` bounds, else fails with ``tracking_error``), ``switch`` (a short diagonal retreat up and back, lift
+above the bodies, move over the next face's pre-contact point, lower; then ``contact`` and ``push`` again),
+``retreat`` (final retreat and lift), ``done``; ``failed`` with an explicit :class:`Failure` and
+``replan_needed``. A rod that does not move while commanded (free motion and the slow approach) fails with
+``blocked`` after ``stuck_time``.
 Speeds: ``free_speed`` in free motion, ``approach_speed`` while closing in, ``contact_speed_limit`` while pushing.
 
 World frame, SI; rod commands are the rod tip's velocity (x, y, z) in ``world``. No ROS in here.
@@ -98,6 +100,13 @@ class ExecutorConfig:
     end_angle_tolerance: float = 0.015  #: rad to the segment's end that ends a segment (with ``end_tolerance``)
     end_fail_position: float = 0.005  #: m; farther than this from the end after the settle time fails
     end_fail_angle: float = 0.05  #: rad; likewise
+    #: s: while settling, an MPC that holds the rod (nearly) still this long has found no push that brings the
+    #: target closer to the end (it is past the end along the push, or only off to the side): the segment ends
+    #: then if within ``stall_position`` / ``stall_angle`` of its end (else fails with ``tracking_error``)
+    stall_time: float = 1.0
+    stall_speed: float = 5e-4  #: m/s in the plane; slower commands count as holding still
+    stall_position: float = 0.01  #: m
+    stall_angle: float = 0.15  #: rad (under ``max_angle_error``: the next face can still turn it back)
     start_position_tolerance: float = 0.02  #: m, plan start vs current target pose
     start_angle_tolerance: float = 0.3  #: rad
     mpc: MPCConfig = field(default_factory=MPCConfig)
@@ -177,6 +186,7 @@ class PlanExecutor:
         self._tau_ref = 0.0  # s: segment time of the nominal point nearest to the target (path following)
         self._tau_mpc = 0.0  # s: segment time of the nominal the MPC tracks
         self._settle_since: float | None = None  # sim s the reference reached the segment's end
+        self._still_since: float | None = None  # sim s since which the MPC holds the rod still while settling
         self._lost_since: float | None = None
         self._contact_start: np.ndarray | None = None
         self._start_err = (0.0, 0.0)
@@ -306,7 +316,7 @@ class PlanExecutor:
         cmd.gap, cmd.contact_offset = est.gap, est.s
         if est.gap <= cfg.touch_gap:
             self.phase, self._t_seg = Phase.PUSH, float(t)
-            self._tau_ref, self._tau_mpc, self._settle_since = 0.0, 0.0, None
+            self._tau_ref, self._tau_mpc, self._settle_since, self._still_since = 0.0, 0.0, None, None
             self._lost_since = None
             self.mpc.reset()
             x = self.estimator.mpc_state(est)
@@ -373,6 +383,11 @@ class PlanExecutor:
             de, ea = float(np.hypot(*(x[:2] - seg.end[:2]))), abs(float(wrap_angle(x[2] - seg.end[2])))
             if de <= cfg.end_tolerance and ea <= cfg.end_angle_tolerance:
                 return self._end_segment(rod, est, cmd)
+            if self._still_since is not None and t - self._still_since >= cfg.stall_time:
+                if de > cfg.stall_position or ea > cfg.stall_angle:
+                    return self._fail(cmd, Failure.TRACKING_ERROR, f"segment {seg.index} stalled {de * 1e3:.1f} mm / "
+                                      f"{ea:.3f} rad from its end while settling (no push brings it closer)")
+                return self._end_segment(rod, est, cmd)
             if t - self._settle_since >= cfg.settle_time:
                 if de > cfg.end_fail_position or ea > cfg.end_fail_angle:
                     return self._fail(cmd, Failure.TRACKING_ERROR, f"segment {seg.index} ended {de * 1e3:.1f} mm / "
@@ -392,6 +407,10 @@ class PlanExecutor:
         if moving and vn < vn_min:  # keep pressing: an angle error must not turn sliding into pulling
             v = v + (vn_min - vn) * n_w
         cmd.velocity = np.array([v[0], v[1], self._hold_height(rod)])
+        if tau >= seg.duration and float(np.linalg.norm(v)) < cfg.stall_speed:
+            self._still_since = float(t) if self._still_since is None else self._still_since
+        else:
+            self._still_since = None
         cmd.mode, cmd.fallback = res.mode, res.fallback
         cmd.solve_time, cmd.solve_cpu_time = res.solve_time, res.cpu_time
 
