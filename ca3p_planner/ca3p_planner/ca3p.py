@@ -323,11 +323,14 @@ class CA3P:
 
     # -- helpers -----------------------------------------------------------------------------------
     def _add_node(self, pose, face, s_start, s, parent, inputs, obstacles) -> int:
-        """Store a node with its reachable-set vertices and the faces it may push on."""
+        """Store a node with its reachable-set vertices and the faces it may push on: its own face, and every
+        face where the rod fits unless the target touches an obstacle (no face switch in contact). The root is
+        exempt: the rod is not on the target yet (a replan starts after the controller lifted it away), so
+        choosing its first face is an approach, not a switch; a root in contact otherwise had one face only."""
         touching = bool(self.model.target_touches_obstacle(pose, obstacles))
         ok = np.zeros(self.body.n_faces, dtype=bool)
         ok[face] = True
-        if not touching:
+        if not touching or parent < 0:
             for f in range(self.body.n_faces):
                 if f != face:
                     ok[f] = bool(self.model.rod_fits(pose, obstacles, f, 0.0))

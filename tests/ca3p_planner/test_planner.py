@@ -95,6 +95,23 @@ def test_ca3p_scene0_pushes_obstacles_away():
     assert report.ok, report.summary()
 
 
+def test_a_start_touching_a_fixed_obstacle_may_begin_on_any_face_where_the_rod_fits():
+    """A replan state recorded in the closed loop (paper_scene4: the target pushed against the trapezoid): no face
+    switch is allowed while the target touches an obstacle, but the first face is not a switch. With only the
+    default start face at the root (its pushes all blocked) every search timed out with one node."""
+    from ca3p_planner.ca3p import CA3P
+    from ca3p_planner.problem import make_problem
+    start = (0.20655, 0.09800, 0.96734)
+    scene = load_scene("paper_scene4")
+    search = CA3P(make_problem(scene, start=start), PlannerOptions(seed=0))
+    assert search.tree.touching[0] and search.tree.face_ok[0].sum() >= 2
+    result = plan(scene, "ca3p", PlannerOptions(seed=0, time_limit=30), start=start)
+    assert result.plan is not None, result.stats
+    assert result.plan.steps[0].face != search.start_face  # the start face's pushes are all blocked
+    report = validate_plan(result.plan, scene.with_poses({scene.target.name: start}))
+    assert report.ok, report.summary()
+
+
 def test_node_cap_and_time_limit_codes():
     scene = load_scene("paper_scene4")
     r = plan(scene, "ca3p", PlannerOptions(seed=1, max_nodes=3))
