@@ -5,12 +5,12 @@ first contact, lifted over the bodies unless it is low, close and the straight p
 target footprint), ``contact`` (slow motion along the face's inward normal until the rod touches), ``push`` (MPC
 tracking of the face segment's re-timed nominal; after its duration the MPC holds the end state until the target
 is within ``end_tolerance`` / ``end_angle_tolerance``, at most ``settle_time``, or until the MPC holds the rod
-still for ``stall_time`` (no push brings the target closer); then it ends within the ``end_fail_*`` /
-``stall_*`` bounds, else fails with ``tracking_error``), ``switch`` (a short diagonal retreat up and back, lift
-above the bodies, move over the next face's pre-contact point, lower; then ``contact`` and ``push`` again),
-``retreat`` (final retreat and lift), ``done``; ``failed`` with an explicit :class:`Failure` and
-``replan_needed``. A rod that does not move while commanded (free motion and the slow approach) fails with
-``blocked`` after ``stuck_time``.
+still for ``stall_time`` (no push brings the target closer); then it ends within the ``end_fail_*`` (after the
+settle time) or the replan thresholds (stalled), else fails with ``tracking_error``), ``switch`` (a short
+diagonal retreat up and back, lift above the bodies, move over the next face's pre-contact point, lower; then
+``contact`` and ``push`` again), ``retreat`` (final retreat and lift), ``done``; ``failed`` with an explicit
+:class:`Failure` and ``replan_needed``. A rod that does not move while commanded (free motion and the slow
+approach) fails with ``blocked`` after ``stuck_time``.
 Speeds: ``free_speed`` in free motion, ``approach_speed`` while closing in, ``contact_speed_limit`` while pushing.
 
 World frame, SI; rod commands are the rod tip's velocity (x, y, z) in ``world``. No ROS in here.
@@ -102,11 +102,10 @@ class ExecutorConfig:
     end_fail_angle: float = 0.05  #: rad; likewise
     #: s: while settling, an MPC that holds the rod (nearly) still this long has found no push that brings the
     #: target closer to the end (it is past the end along the push, or only off to the side): the segment ends
-    #: then if within ``stall_position`` / ``stall_angle`` of its end (else fails with ``tracking_error``)
+    #: there, an error within the replan thresholds (``max_position_error`` / ``max_angle_error``) left to the
+    #: next segment (or the goal check) as it would be mid-push
     stall_time: float = 1.0
     stall_speed: float = 5e-4  #: m/s in the plane; slower commands count as holding still
-    stall_position: float = 0.01  #: m
-    stall_angle: float = 0.15  #: rad (under ``max_angle_error``: the next face can still turn it back)
     start_position_tolerance: float = 0.02  #: m, plan start vs current target pose
     start_angle_tolerance: float = 0.3  #: rad
     mpc: MPCConfig = field(default_factory=MPCConfig)
@@ -384,7 +383,7 @@ class PlanExecutor:
             if de <= cfg.end_tolerance and ea <= cfg.end_angle_tolerance:
                 return self._end_segment(rod, est, cmd)
             if self._still_since is not None and t - self._still_since >= cfg.stall_time:
-                if de > cfg.stall_position or ea > cfg.stall_angle:
+                if de > cfg.max_position_error or ea > cfg.max_angle_error:
                     return self._fail(cmd, Failure.TRACKING_ERROR, f"segment {seg.index} stalled {de * 1e3:.1f} mm / "
                                       f"{ea:.3f} rad from its end while settling (no push brings it closer)")
                 return self._end_segment(rod, est, cmd)

@@ -285,11 +285,12 @@ def test_target_short_of_its_end_is_pushed_there_before_the_segment_ends():
     assert np.hypot(*(ended[0][:2] - seg.end[:2])) < 0.003
 
 
-@pytest.mark.parametrize("shift, outcome", [((0.005, 0.002), Phase.DONE), ((0.012, 0.002), Phase.FAILED)])
-def test_target_past_its_end_ends_the_segment_once_the_mpc_holds_still_not_after_the_settle_time(shift, outcome):
+@pytest.mark.parametrize("shift", [(0.005, 0.002), (0.012, 0.002)])
+def test_target_past_its_end_ends_the_segment_once_the_mpc_holds_still_not_after_the_settle_time(shift):
     """A target moved past the end along the push (and 2 mm aside) cannot be pushed back: the MPC holds the rod still
     and the segment ends after ``stall_time``, not after the whole ``settle_time`` (it used to wait 3 s and fail when
-    the offset was over 5 mm). A stall farther than ``stall_position`` from the end fails."""
+    the offset was over 5 mm), its error within the replan thresholds left to what follows."""
+    outcome = Phase.DONE
     ex, plant = _setup(straight_plan(BODY, 0.1))
     seg = ex.segments[0]
     moved, ended = [], []
@@ -307,8 +308,6 @@ def test_target_past_its_end_ends_the_segment_once_the_mpc_holds_still_not_after
     ended = ended or [cmd.t]  # a failure ends the drive on its own tick
     assert moved and cmd.phase is outcome, cmd
     assert ended[0] - moved[0] < ex.cfg.stall_time + 1.0 < ex.cfg.settle_time, ended[0] - moved[0]
-    if outcome is Phase.FAILED:
-        assert cmd.failure is Failure.TRACKING_ERROR and "stalled" in cmd.message, cmd
 
 
 def test_segment_polygon_distance():
