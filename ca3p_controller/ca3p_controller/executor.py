@@ -355,8 +355,9 @@ class PlanExecutor:
         nom = seg.state_at(near)
         pe, ae = float(np.hypot(*(x[:2] - nom[:2]))), abs(float(wrap_angle(x[2] - nom[2])))
         cmd.position_error, cmd.angle_error, cmd.gap, cmd.contact_offset = pe, ae, est.gap, est.s
-        if est.frame_age > cfg.stale_time:
-            return self._fail(cmd, Failure.STALE_PERCEPTION, f"no camera frame for {est.frame_age:.2f} s")
+        age = self.target_age(t)
+        if age > cfg.stale_time:
+            return self._fail(cmd, Failure.STALE_PERCEPTION, f"no camera frame for {age:.2f} s of pushing")
         half = self.body.faces[seg.face].half_length
         if abs(est.s) > half:
             return self._fail(cmd, Failure.CONTACT_LOST, f"rod beyond the end of face {seg.face} (s = {est.s:.4f} m)")
@@ -439,6 +440,15 @@ class PlanExecutor:
         self._retreat_waypoints(np.asarray(rod, float), np.asarray(pose, float), self.segments[self.segment].face)
         self.phase = Phase.RETREAT
         return True
+
+    def target_age(self, t: float) -> float:
+        """Age (s) at execution time ``t`` of the executor's knowledge of the target: 0 while the rod does not
+        touch it (an untouched target does not move, so the last camera frame holds: the rod may hide the
+        marker while it closes in on a face on the camera's side), and while pushing the time since the newest
+        camera frame or since the touch, whichever is later (the model carries the estimate from there)."""
+        if self.phase is not Phase.PUSH:
+            return 0.0
+        return float(t) - max(float(self.estimator.last_stamp), self._t_seg)
 
     def nominal_state(self, t: float) -> np.ndarray | None:
         """Nominal MPC state (X, Y, theta, s) the MPC tracks while pushing (None otherwise): the one of the last

@@ -7,9 +7,10 @@ by :func:`~ca3p_controller.executor.check_plan`), executes it with a
 when the executor reports a failure (tracking error, contact lost, obstacle far from its
 prediction, no contact). Plan failures and replans are bounded; past the bound the run fails
 safely (pusher stopped) with the reason. Perception of the target going stale stops the pusher
-while it touches the target (contact and push phases: the executor's own check, which lets its
-model carry the estimate for ``stale_time``, and this supervisor's); free motion goes on, since an
-untouched target does not move.
+while it pushes the target, ``stale_time`` after the newest camera frame or after the touch, whichever
+is later (the executor's own check, its model carrying the estimate meanwhile, and this supervisor's);
+free motion and the slow approach to a face go on, since an untouched target does not move (the
+rod hides the marker whenever it closes in on a face on the camera's side).
 
 Before every /plan request (the first one of a run and every replan) the supervisor *clears the
 view* when ``clear_view`` is set: it lifts the rod to the safe height (off the target, which would
@@ -254,7 +255,6 @@ class RunSupervisor:
         if rod_stamp is not None and t - rod_stamp > self.cfg.rod_stale_time_s:
             self.message = f"rod pose not measured for {t - rod_stamp:.2f} s: pusher stopped"
             return out
-        stale = last_target_stamp is None or t - last_target_stamp > self.cfg.stale_time_s
         shifted = [Frame(self.exec_time(f.stamp), f.pose) for f in frames]
         cmd = self.executor.tick(self.exec_time(t), Measurement(np.asarray(rod, float), shifted, dict(obstacles)))
         out.command = cmd
@@ -273,7 +273,7 @@ class RunSupervisor:
                 self._finish(RunState.SUCCEEDED, "success", "plan executed")
         elif cmd.phase is Phase.FAILED:
             self._execution_failed(f"{cmd.failure}: {cmd.message}")
-        elif stale and cmd.phase in (Phase.CONTACT, Phase.PUSH):
+        elif last_target_stamp is None or self.executor.target_age(self.exec_time(t)) > self.cfg.stale_time_s:
             age = "ever" if last_target_stamp is None else f"for {t - last_target_stamp:.2f} s"
             self.message = f"target not measured {age}: pusher stopped"
         else:

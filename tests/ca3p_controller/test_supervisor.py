@@ -161,17 +161,27 @@ def test_a_short_loss_of_the_target_is_bridged_then_the_push_stops_and_asks_for_
     assert out.request_plan or loop.run_until(lambda o: o.request_plan, 1.0)
 
 
-def test_free_motion_goes_on_while_the_target_is_stale_but_contact_does_not():
-    loop = _started()
+def test_the_rod_closes_in_and_touches_while_the_target_is_stale_then_pushes_on_the_model_for_stale_time():
+    """The rod hides the marker as it closes in on a face on the camera's side: an untouched target does not move,
+    so free motion and the slow approach go on without frames; the push that follows runs on the model for
+    ``stale_time`` counted from the touch, then stops (the old rule stopped the approach 1 s after the last
+    frame, a rod standing at the face that hid the marker for good: 'blocked' replans over and over)."""
+    loop = _started(SupervisorConfig(stale_time_s=1.0, executor=ExecutorConfig(stale_time=1.0)))
     assert loop.answer()
     assert np.linalg.norm(loop.tick().velocity) > 0.01  # approaching
     loop.camera_on = False
     loop.last_stamp = loop.t - 2.0  # the last target measurement is 2 s old: the untouched target cannot move
     out = loop.tick()
     assert out.command.phase is Phase.APPROACH and np.linalg.norm(out.velocity) > 0.01
-    out = loop.run_until(lambda o: o.command.phase is not Phase.APPROACH, 8.0)
-    assert out.command.phase is Phase.CONTACT and np.all(out.velocity == 0.0)
-    assert "target not measured for" in loop.sup.message
+    loop.run_until(lambda o: o.command.phase is Phase.CONTACT, 8.0)
+    out = loop.tick()
+    assert out.command.phase is Phase.CONTACT and np.linalg.norm(out.velocity[:2]) > 0.005  # closing in, blind
+    out = loop.run_until(lambda o: o.command.phase is Phase.PUSH, 3.0)
+    touch, pushed = loop.t - DT, []
+    out = loop.run_until(lambda o: not pushed.append(o) and np.all(o.velocity == 0.0), 3.0)
+    assert len(pushed) > 10 and all(np.linalg.norm(o.velocity[:2]) > 0.005 for o in pushed[:-1])
+    assert loop.t - DT - touch == pytest.approx(1.0, abs=2 * DT + 1e-9)  # 1 s of pushing on the model
+    assert loop.sup.replans == 1 and "stale_perception" in loop.sup.message
 
 
 CAMERA = (0.25, 0.80, 0.72)  # tabletop.yaml's camera: on the +y side of the table, looking down at it
