@@ -68,7 +68,7 @@ class PlannerNode(Node):
         p("obstacle_stale_s", 60.0, _float(0.0, 1e6, "an obstacle's last measurement may be at most this old, s"))
         p("start_workspace_tolerance", 0.02, _float(0.0, 0.1, "a start footprint at most this far out of the "
                                                             "workspace is planned in a workspace grown to hold "
-                                                            "it (0 = refused), m"))
+                                                            "it and the rod behind it (0 = refused), m"))
         p("scene_topic", names.SCENE_STATE, ParameterDescriptor(description="scene-state MarkerArray topic"))
         g = self.get_parameter
         self.template = load_scene(g("scene_file").value)

@@ -29,6 +29,7 @@ import numpy as np
 from ca3p_msgs_py.errors import PlanCode, PlanningError
 from ca3p_msgs_py.scene import Scene, Tolerance
 
+from .mechanics import ROD_RADIUS
 from .planner import PlanResult, plan
 from .problem import PLANNERS, PlannerOptions, make_problem
 
@@ -52,7 +53,8 @@ class ServiceSettings:
     target_stale_s: float = 1.0  # the target's last measurement may be at most this old
     obstacle_stale_s: float = 60.0  # an obstacle's (merely hidden) last measurement may be this old
     #: m: a start whose target footprint sticks out of the workspace by at most this much (a tracking error
-    #: near the edge carried it there) is planned in a workspace grown just enough to hold it; 0: refused
+    #: near the edge carried it there) is planned in a workspace grown just enough to hold it and the rod
+    #: behind it (:func:`grown_workspace`); 0: refused, and no growth
     start_workspace_tolerance: float = 0.02
 
     def __post_init__(self):
@@ -78,9 +80,14 @@ def request_seed(seed: int | None, request_id: int) -> int | None:
 
 
 def grown_workspace(scene: Scene, start, tolerance: float) -> Scene:
-    """``scene`` with its workspace grown to hold the target's footprint at ``start`` (plus 1 mm), when that
-    footprint leaves the workspace by no more than ``tolerance`` m; otherwise ``scene`` unchanged (and the
-    problem check refuses a start farther out). The goal and the rest of the plan may then use the band."""
+    """``scene`` with its workspace grown, side by side, to hold the target's footprint at ``start`` and the rod
+    behind it (footprint + rod diameter + 1 mm), when that footprint leaves the workspace by no more than
+    ``tolerance`` m; otherwise ``scene`` unchanged (and the problem check refuses a start farther out).
+
+    A tracking error near an edge (the paper scenes' goal is 15 mm from one) leaves the target where the rod no
+    longer fits behind it: the only push back inside needs the rod beyond the edge, and a search in the strict
+    workspace has nothing to extend (seen in the closed loop: 12 mm past the goal, three 50 s timeouts). The goal
+    and the rest of the plan may use the band."""
     try:
         poly = scene.target.polygon(np.asarray(start, float).reshape(3))
     except (TypeError, ValueError):
@@ -90,11 +97,17 @@ def grown_workspace(scene: Scene, start, tolerance: float) -> Scene:
     (xl, xh), (yl, yh) = scene.workspace_x, scene.workspace_y
     lo, hi = poly.min(axis=0), poly.max(axis=0)
     out = max(xl - lo[0], yl - lo[1], hi[0] - xh, hi[1] - yh)
-    if out <= 0 or out > tolerance:
+    if out > tolerance:
         return scene
-    m = 0.001
-    return replace(scene, workspace_x=(min(xl, float(lo[0]) - m), max(xh, float(hi[0]) + m)),
-                   workspace_y=(min(yl, float(lo[1]) - m), max(yh, float(hi[1]) + m)))
+    need_lo, need_hi = lo - 2.0 * ROD_RADIUS, hi + 2.0 * ROD_RADIUS  # where the rod behind each side reaches
+    m, eps = 0.001, 1e-4  # a grown side gets 1 mm more; a rod that fits within 0.1 mm grows nothing
+    grown_x = (xl if need_lo[0] >= xl - eps else float(need_lo[0]) - m, xh if need_hi[0] <= xh + eps else
+               float(need_hi[0]) + m)
+    grown_y = (yl if need_lo[1] >= yl - eps else float(need_lo[1]) - m, yh if need_hi[1] <= yh + eps else
+               float(need_hi[1]) + m)
+    if grown_x == (xl, xh) and grown_y == (yl, yh):
+        return scene
+    return replace(scene, workspace_x=grown_x, workspace_y=grown_y)
 
 
 def _worker_init() -> None:

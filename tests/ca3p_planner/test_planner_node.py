@@ -267,11 +267,35 @@ def test_a_start_a_little_out_of_the_workspace_is_planned_in_a_grown_one_and_far
         plan(scene, "ca3p", PlannerOptions(seed=1, time_limit=5.0), start=start)
     grown = grown_workspace(scene, start, 0.02)
     assert grown.workspace_x == scene.workspace_x and grown.workspace_y[0] == scene.workspace_y[0]
-    assert grown.workspace_y[1] == pytest.approx(0.5082, abs=2e-4)  # the corner plus 1 mm
+    assert grown.workspace_y[1] == pytest.approx(0.5232, abs=2e-4)  # the corner + the rod diameter + 1 mm
     result = plan(grown, "ca3p", PlannerOptions(seed=1, time_limit=30.0), start=start)
     assert result.code is PlanCode.OK and result.plan is not None
     assert grown_workspace(scene, start, 0.005) is scene  # beyond the tolerance: unchanged, so refused
-    assert grown_workspace(scene, scene.target.pose, 0.02) is scene  # inside: unchanged
+    assert grown_workspace(scene, (0.25, 0.25, 1.5708), 0.02) is scene  # the rod fits all round: unchanged
+    assert grown_workspace(scene, scene.target.pose, 0.02) is scene  # 15 mm from the edge: the rod just fits
+
+
+def test_a_target_pushed_to_the_edge_gets_room_for_the_rod_behind_it():
+    """Seen in the closed loop on paper_scene0: the last push left the target 12 mm past the goal, its footprint
+    inside the workspace but 3 mm from the edge, where the rod no longer fits behind it; in the strict workspace
+    every search timed out with one node. The grown workspace holds the rod behind it: a plan is found."""
+    from ca3p_planner.planner import plan
+    from ca3p_planner.problem import PlannerOptions
+    from ca3p_planner.service import grown_workspace
+
+    scene = load_scene("paper_scene0")
+    poses = {"target": (0.24619, 0.46204, 1.60029), "box_1": (0.08231, 0.31932, 1.61792),
+             "box_2": (0.25159, 0.25533, 1.09801), "box_3": (0.42180, 0.32168, 0.70671)}
+    scene = scene.with_poses(poses)
+    strict = plan(scene, "ca3p", PlannerOptions(seed=0, time_limit=3.0))
+    assert strict.plan is None and strict.stats["nodes"] == 1
+    grown = grown_workspace(scene, poses["target"], 0.02)
+    assert grown.workspace_y[1] > scene.workspace_y[1] + 0.01 and grown.workspace_x == scene.workspace_x
+    result = plan(grown, "ca3p", PlannerOptions(seed=0, time_limit=30.0))
+    assert result.plan is not None, result.stats
+    from ca3p_planner.validator import validate_plan
+    report = validate_plan(result.plan, grown)
+    assert report.ok, report.summary()
 
 
 def test_each_request_gets_its_own_seed_so_a_retry_is_not_the_same_search():
