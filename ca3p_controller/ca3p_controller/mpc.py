@@ -16,21 +16,37 @@ per-mode ``l``/``u`` and calls ``update`` + ``solve`` (warm started by OSQP from
 Each QP has OSQP's ``time_limit``; the cheapest solved mode is applied (with a hysteresis in favour of the
 nominal's own mode); when none solves, the shifted previous solution is used (:attr:`MPCResult.fallback`).
 
-Defaults (:class:`MPCConfig`) and where they depart from REFERENCE.md section 5 (tuned on ``ca3p-mpc-bench``
-against plants with mu and c off by +-20 %, a late noisy camera and the executor's default replan thresholds):
-horizon 25 x 0.04 s (the reference's 35 x 0.03 s spans the same ~1 s; one step per 25 Hz tick), stage weights
-diag(100, 100, 10, 0) and terminal 200 x those (the reference's 10 diag(3, 3, 0.1, 0): a 1 cm lateral error then
-weighs as much as 1.8 deg; with the reference's ratio the MPC first cancels the angle, the lateral error of a
-1 cm / 15 deg start meanwhile grows past the 2 cm replan threshold; theta 0.1 -> 10 per unit: 15 deg offsets settle
-within 1 deg in < 3 s), input weights 0.5 diag(1, 1, 0.1) (0.01 on the slide rate chattered between the sliding
-modes under camera noise), a hysteresis for the nominal's own mode (another must be 15 % and 0.005 cheaper: with a
-relative margin alone, converged ticks chattered into sliding and jolted the angle by ~1 deg), ``f_min >= 0.01``
-wherever the nominal pushes and in the sliding modes (a rod at zero force grazes the face and loses it after small
-angle errors). Linearisation about the nominal by default; ``linearise_about="prediction"`` linearises about
-the previous tick's prediction shifted by one step and started at the measured state (real-time iteration:
-against a plant whose friction differs the contact offset drifts centimetres from the nominal's, and a model
-linearised at the nominal's offset predicts the wrong lever arm; the linear term of the cost then carries the
-nominal). It is off because in the pybullet face-switch test it stopped 12.6 mm short of a segment end.
+Defaults (:class:`MPCConfig`) and where they depart from REFERENCE.md section 5 (tuned on ``ca3p-mpc-bench`` against
+plants with mu and c off by +-20 %, a late noisy camera and the executor's default replan thresholds): horizon 20 x
+0.04 s (the reference's 35 x 0.03 s spans ~1 s; one step per 25 Hz tick; 0.8 s corrects offsets sooner than 1 s, see
+below), stage weights diag(200, 200, 10, 0) and terminal 200 x those (the reference's 10 diag(3, 3, 0.1, 0): a 1 cm
+lateral error then weighs as much as 2.6 deg; with the reference's ratio the MPC first cancels the angle, the lateral
+error of a 1 cm / 15 deg start meanwhile grows past the 2 cm replan threshold; theta 0.1 -> 10 per unit: 15 deg
+offsets settle within 1 deg in < 3 s), input weights 0.5 diag(1, 1, 0.4) (0.01 on the slide rate chattered between the
+sliding modes under camera noise; 0.05 with the doubled position weights let single sliding ticks jolt the converged
+angle by ~1 deg on the mu x 1.2 / c x 0.8 plant), OSQP without Ruiz scaling (a third of the iterations on these
+problems), a hysteresis for the nominal's own mode (another must be 15 % and 0.005 cheaper: with a relative margin
+alone, converged ticks chattered into sliding and jolted the angle by ~1 deg), ``f_min >= 0.01`` wherever the nominal
+pushes and in the sliding modes (a rod at zero force grazes the face and loses it after small angle errors).
+Linearisation about the nominal by default; ``linearise_about="prediction"`` linearises about the previous tick's
+prediction shifted by one step and started at the measured state (real-time iteration: against a plant whose friction
+differs the contact offset drifts centimetres from the nominal's, and a model linearised at the nominal's offset
+predicts the wrong lever arm; the linear term of the cost then carries the nominal). It is off because in the pybullet
+face-switch test it stopped 12.6 mm short of a segment end.
+
+Issue 7 retune (closed loop as ``ca3p-mpc-bench --no-time-limits``, plant noise seed 0; "conv" = the worst time to < 2
+mm / < 1 deg over the offset cases x 4 plants, "curved" = the worst final error of the curved case; "hard" = only the
+offset 1cm+15deg / -1cm-15deg cases). Before: horizon 25, q (100, 100, 10), r (0.5, 0.5, 0.05), scaling 10: conv 3.08
+s, curved 2.39 mm, solve-time table CPU p99 10.5 ms (2140 OSQP iterations p99 per tick, no time limits). Steps:
+scaling 0 alone: CPU p99 3.4 ms (490 iterations), hard conv 3.56 s, curved 2.43 mm; + q (200, 200, 10): hard 3.08 s,
+curved 1.68 mm; + horizon 20: hard 2.64 s, curved 1.41 mm, but 3.48 s on offset -1cm+15deg (single sliding ticks after
+convergence); + r (0.5, 0.5, 0.2): conv 2.68 s, curved 1.55 mm, solve-time table CPU p99 2.5-3.5 ms (load). With noise
+seeds 1 / 2 instead: conv 3.08 / 2.92 s, curved 2.08 / 1.63 mm (the old defaults: 3.04 / 3.68 s, 1.96 / 2.54 mm): the
+convergence time is decided by late single-tick jolts and stays near the 3 s target. r (0.3, 0.3, 0.2) was about as
+good (seeds 0 / 1 / 2: 2.56 / 2.84 / 3.00 s, <= 1.76 / 2.12 / 1.65 mm) but put a 2.2 s glitch into the straight case.
+Tried and not taken (scaling 0): dt 0.05 (hard 3.52 s), horizon 32 (hard 3.64 s), q (400, 400, 20) (hard 3.12 s), q
+(300, 300, 10) (hard 3.56 s), q (100, 100, 5) (hard 3.52 s); with horizon 20 and q (200, 200, 10): stick_margin 0.01 /
+0.02 / 0.04 (conv 3.56 / 3.56 / 3.52 s), r (0.5, 0.5, 0.5) (conv 3.48 s).
 """
 
 from __future__ import annotations
@@ -54,18 +70,28 @@ class MPCConfig:
     """MPC settings, state order (x, y, theta, s); where the defaults depart from REFERENCE.md section 5 and why:
     see the module docstring."""
 
-    horizon: int = 25  #: steps (REFERENCE: 35 x 0.03 s; 25 x 0.04 s spans the same ~1 s, one step per 25 Hz tick)
+    #: steps (REFERENCE: 35 x 0.03 s). 20 x 0.04 s = 0.8 s, one step per 25 Hz tick. Was 25 (~1 s): with the weights
+    #: below the shorter horizon corrects offsets sooner (bench, no time limits, worst of the 1cm+15deg / -1cm-15deg
+    #: offsets on the 4 plants: 25 steps 3.08 s, 20 steps 2.64 s; see the module docstring) and is cheaper
+    horizon: int = 20
     dt: float = 0.04  #: s per MPC step
-    #: stage weights diag(100, 100, 10, 0) (see the module docstring; bench: (30, 30, 10) let the lateral error of
-    #: a 1 cm / 15 deg start pass the 2 cm replan threshold on two of the four mismatched plants)
-    q: tuple = (100.0, 100.0, 10.0, 0.0)
-    q_final: tuple = (20000.0, 20000.0, 2000.0, 0.0)  #: terminal weights, 200 * q
-    r: tuple = (0.5, 0.5, 0.05)  #: input weights, 0.5 * diag(1, 1, 0.1) (0.01 in the reference chattered under noise)
+    #: stage weights diag(200, 200, 10, 0) (see the module docstring; bench: (30, 30, 10) let the lateral error of
+    #: a 1 cm / 15 deg start pass the 2 cm replan threshold on two of the four mismatched plants; (100, 100, 10)
+    #: left the curved case 2.4 mm from its end on mu x 1.2 / c x 0.8, (200, 200, 10) 1.7 mm (horizon 25, scaling 0))
+    q: tuple = (200.0, 200.0, 10.0, 0.0)
+    q_final: tuple = (40000.0, 40000.0, 2000.0, 0.0)  #: terminal weights, 200 * q
+    #: input weights 0.5 diag(1, 1, 0.4): 0.01 on the slide rate (the reference's) chattered under noise; 0.05
+    #: with the position weights above made single sliding ticks after convergence (a ~1 deg jolt of the angle:
+    #: the true plant's cone differs) that pushed the offset cases' convergence time past 3 s (bench: 3.48 s)
+    r: tuple = (0.5, 0.5, 0.2)
     time_limit: float = 0.006  #: s, OSQP time limit per QP (wall clock)
     tick_budget: float = 0.02  #: s; modes not yet solved when this has passed are skipped (deadline 0.04 s)
     eps_abs: float = 1e-5
     eps_rel: float = 1e-3
     max_iter: int = 2000
+    #: OSQP's Ruiz scaling iterations (OSQP's default 10). 0: the solve-time table took a third of the iterations
+    #: (p99 3 warm QPs per tick 490 instead of 2140, CPU p99 3.4 ms instead of 10.5 ms, no time limits)
+    scaling: int = 0
     f_max: float = F_MAX  #: largest normal force (m/s, normalised)
     #: smallest normal force (m/s) on steps where the nominal pushes: the rod keeps pressing (with 0 it may
     #: graze the face and separate after a kick)
@@ -140,10 +166,13 @@ def linearise(body: PushedBody, face: int, xs, us, dt: float, h: float = 1e-6):
     c, sn = np.cos(th), np.sin(th)
     rot = np.stack([np.stack([c, -sn], -1), np.stack([sn, c], -1)], -2)  # (N, 2, 2)
     drot = np.stack([np.stack([-sn, -c], -1), np.stack([c, -sn], -1)], -2)
-    xi = body.twist(face, s, us[:, 0], us[:, 1])
-    dxi_ds = (body.twist(face, s + h, us[:, 0], us[:, 1]) - body.twist(face, s - h, us[:, 0], us[:, 1])) / (2 * h)
-    xi_n = body.twist(face, s, 1.0, 0.0)  # d xi / d f_n
-    xi_t = body.twist(face, s, 0.0, 1.0)
+    # one vectorised twist call (the per-tick Python cost): at (s, u), s +- h, and the unit forces
+    one, zero = np.ones(n), np.zeros(n)
+    tw = body.twist(face, np.concatenate([s, s + h, s - h, s, s]),
+                    np.concatenate([us[:, 0], us[:, 0], us[:, 0], one, zero]),
+                    np.concatenate([us[:, 1], us[:, 1], us[:, 1], zero, one])).reshape(5, n, 3)
+    xi, dxi_ds = tw[0], (tw[1] - tw[2]) / (2 * h)
+    xi_n, xi_t = tw[3], tw[4]  # d xi / d f_n, d xi / d f_t
     jx = np.zeros((n, NX, NX))
     jx[:, 0:2, 2] = np.einsum("nij,nj->ni", drot, xi[:, :2])
     jx[:, 0:2, 3] = np.einsum("nij,nj->ni", rot, dxi_ds[:, :2])
@@ -156,7 +185,8 @@ def linearise(body: PushedBody, face: int, xs, us, dt: float, h: float = 1e-6):
     ju[:, 3, 2] = 1.0
     A = np.eye(NX)[None] + dt * jx
     B = dt * ju
-    d = xs + dt * dynamics(body, face, xs, us)
+    f = np.stack([c * xi[:, 0] - sn * xi[:, 1], sn * xi[:, 0] + c * xi[:, 1], xi[:, 2], us[:, 2]], -1)
+    d = xs + dt * f  # = xs + dt * dynamics(body, face, xs, us)
     return A, B, d
 
 
@@ -206,7 +236,8 @@ class FamilyMPC:
             prob = osqp.OSQP()
             prob.setup(self._P, self._q, self._csc(self._Ax0), l0, u0, verbose=False, warm_starting=True,
                        polishing=False, eps_abs=cfg.eps_abs, eps_rel=cfg.eps_rel, max_iter=cfg.max_iter,
-                       time_limit=cfg.time_limit, **({"check_termination": 10} | cfg.osqp_settings))
+                       time_limit=cfg.time_limit,
+                       **({"check_termination": 10, "scaling": int(cfg.scaling)} | cfg.osqp_settings))
             self.problems[mode] = prob
         self._prev_u: np.ndarray | None = None
         self._prev_x: np.ndarray | None = None  # predicted states of the last solved tick (linearisation point)
@@ -307,8 +338,7 @@ class FamilyMPC:
         u[r + 1] = -(ft - mu * fn)
         u[r + 2] = -(-ft - mu * fn)
         l[r + 3], u[r + 3] = -cfg.slide_rate_max - sr, cfg.slide_rate_max - sr
-        for k in range(1, n):  # later steps: the nominal's mode
-            self._mode_rows(l, u, k, nominal_modes[k], ul[k])
+        self._nominal_mode_rows(l, u, nominal_modes, ul)  # later steps: the nominal's mode
         lim = float(self.body.offset_limit(face))
         rs = self._r_s + np.arange(n)
         # a contact already beyond the limit (measured) may stay where it is, not further out
@@ -319,6 +349,25 @@ class FamilyMPC:
             u[rk] = -(sr - cfg.slide_ratio * fn)
             l[rk + 1] = -(sr + cfg.slide_ratio * fn)
         return l, u
+
+    def _nominal_mode_rows(self, l, u, modes, ul):
+        """:meth:`_mode_rows` of steps 1..N-1 for the nominal's ``modes``, vectorised."""
+        cfg, mu, n = self.cfg, self.body.mu, self.N
+        m = np.asarray(modes[1:n])
+        bad = ~np.isin(m, MODES)
+        if np.any(bad):
+            raise ValueError(f"unknown contact mode {m[bad][0]!r}")
+        k = np.arange(1, n)
+        fn, ft, sr = ul[1:, 0], ul[1:, 1], ul[1:, 2]
+        r = self._r_in + 4 * k
+        st, dn, up = m == "stick", m == "slide_down", m == "slide_up"
+        l[r[st] + 3] = u[r[st] + 3] = -sr[st]
+        sl = ~st
+        l[r[sl]] = np.maximum(l[r[sl]], cfg.f_min - fn[sl])
+        l[r[dn] + 1] = u[r[dn] + 1] = -(ft[dn] - mu * fn[dn])
+        l[r[dn] + 3], u[r[dn] + 3] = -sr[dn], cfg.slide_rate_max - sr[dn]
+        l[r[up] + 2] = u[r[up] + 2] = -(-ft[up] - mu * fn[up])
+        l[r[up] + 3], u[r[up] + 3] = -cfg.slide_rate_max - sr[up], -sr[up]
 
     def _mode_rows(self, l, u, k, mode, uk):
         """Bounds of step ``k`` for a contact ``mode`` (deviations from the linearisation input ``uk``)."""

@@ -192,3 +192,23 @@ def test_closed_loop_on_the_model_converges_with_either_linearisation(about):
         x = _euler_step(body, 2, x, r.u, dt)
     err = x - xs_all[80]  # within the bench's convergence thresholds after 3.2 s
     assert np.hypot(err[0], err[1]) < 2e-3 and abs(err[2]) < np.radians(1.0), err
+
+
+def test_vectorised_nominal_mode_rows_match_the_per_step_rows():
+    body = _box()
+    mpc = FamilyMPC(body, MPCConfig())
+    rng = np.random.default_rng(11)
+    n = mpc.N
+    for _ in range(5):
+        modes = list(rng.choice(["stick", "slide_up", "slide_down"], n))
+        ul = np.column_stack([rng.uniform(0.0, 0.08, n), rng.uniform(-0.02, 0.02, n), rng.uniform(-0.05, 0.05, n)])
+        l0, u0 = mpc._bounds_template()
+        l0[:] = rng.uniform(-1, 0, mpc.m)
+        l1, u1, l2, u2 = l0.copy(), u0.copy(), l0.copy(), u0.copy()
+        mpc._nominal_mode_rows(l1, u1, modes, ul)
+        for k in range(1, n):
+            mpc._mode_rows(l2, u2, k, modes[k], ul[k])
+        np.testing.assert_array_equal(l1, l2)
+        np.testing.assert_array_equal(u1, u2)
+    with pytest.raises(ValueError):
+        mpc._nominal_mode_rows(l1, u1, ["stick"] + ["glide"] * (n - 1), ul)
