@@ -79,6 +79,12 @@ class StateEstimator:
     def started(self) -> bool:
         return bool(self._x_hist)
 
+    @property
+    def pose(self) -> np.ndarray:
+        """The latest estimated target pose (scene body frame, world; m, m, rad): the model carries it while
+        no camera frame arrives."""
+        return self.body.body_pose(self._x_hist[-1][1])
+
     def set_face(self, face: int | None):
         """The face the executor pushes (None: the rod is not meant to touch the target)."""
         self.face = face

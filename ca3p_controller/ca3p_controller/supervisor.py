@@ -144,6 +144,9 @@ class RunSupervisor:
         self._progress: tuple[float, np.ndarray] | None = None  # (sim s, rod) of the last free-motion progress
         self._clear_wps: list | None = None  # waypoints of the view clearing (None: not computed yet)
         self._clear_started = self._clear_done = None  # sim s the clearing began / the rod got to its spot
+        self._parked = False  # the rod went to the spot behind the target after no fresh pose came
+        self._estimate = None  # the executor's last estimated target pose when its plan failed
+        self._estimate_stamp = -np.inf  # the newest measurement then: a newer one replaces the estimate
 
     # -- events -------------------------------------------------------------------------------
     def set_goal(self, goal, t: float) -> None:
@@ -234,6 +237,8 @@ class RunSupervisor:
         for f in frames:
             if self.last_target is None or f.stamp >= self.last_target.stamp:
                 self.last_target = f
+            if f.stamp > self._estimate_stamp:
+                self._estimate = None
         if self.state is RunState.CLEARING:
             if rod_stamp is not None and t - rod_stamp > self.cfg.rod_stale_time_s:
                 self.message = f"rod pose not measured for {t - rod_stamp:.2f} s: pusher stopped"
@@ -289,7 +294,7 @@ class RunSupervisor:
         """Go for a /plan request: first clear the view when configured, else at once."""
         if self.cfg.clear_view:
             self.state, self._pending_request = RunState.CLEARING, False
-            self._clear_wps, self._clear_started, self._clear_done = None, None, None
+            self._clear_wps, self._clear_started, self._clear_done, self._parked = None, None, None, False
         else:
             self.state, self._pending_request = RunState.PLANNING, True
 
@@ -298,7 +303,7 @@ class RunSupervisor:
         cfg = self.cfg
         if self._clear_wps is None:
             self._clear_started = float(t)
-            p = self.last_target.pose if self.last_target is not None else None
+            p = self._target_guess()
             self._clear_wps = view_clearing_waypoints(
                 rod, None if p is None else (p[0], p[1], cfg.marker_height), cfg.camera_position,
                 self.object_height + cfg.executor.clearance, cfg.executor.free_speed, cfg.workspace,
@@ -318,6 +323,8 @@ class RunSupervisor:
             self._clear_done = float(t)
             self.message = "waiting for a fresh target pose"
         fresh = self.last_target is not None and self.last_target.stamp >= self._clear_done
+        if not fresh and t - self._clear_done > cfg.view_wait_s and not self._parked and self._park(rod):
+            return out
         if fresh or t - self._clear_done > cfg.view_wait_s:
             self.state, self._pending_request = RunState.PLANNING, True
             self.message = "planning" if fresh else (f"no fresh target pose within {cfg.view_wait_s} s; "
@@ -325,6 +332,31 @@ class RunSupervisor:
             if t >= self._request_not_before:
                 return self._send_request(t, out)
         return out
+
+    def _target_guess(self):
+        """Where the target is thought to be: the failed executor's estimate (its model carried it through a
+        blind push) when newer than the last measurement, else the last measurement (None: never seen)."""
+        if self._estimate is not None:
+            return self._estimate
+        return self.last_target.pose if self.last_target is not None else None
+
+    def _park(self, rod: np.ndarray) -> bool:
+        """No fresh pose came at the clearing spot (the guess of the target was off): move the rod, at its
+        height, ``view_distance`` behind the guessed target as the camera sees it, where it cannot be between
+        the camera and the marker; then wait ``view_wait_s`` again. False when there is nothing to do."""
+        cfg, p = self.cfg, self._target_guess()
+        self._parked = True
+        if p is None or cfg.camera_position is None:
+            return False
+        away = np.asarray(p[:2], float) - np.asarray(cfg.camera_position[:2], float)
+        spot = np.asarray(p[:2], float) + cfg.view_distance * away / max(float(np.linalg.norm(away)), 1e-9)
+        if cfg.workspace is not None:
+            (xl, xh), (yl, yh) = cfg.workspace
+            spot = np.clip(spot, [xl, yl], [xh, yh])
+        self._clear_wps = [(np.array([spot[0], spot[1], rod[2]]), cfg.executor.free_speed)]
+        self._clear_done = None
+        self.message = f"no fresh target pose within {cfg.view_wait_s} s: moving the rod behind the target"
+        return True
 
     def _send_request(self, t: float, out: Tick) -> Tick:
         self.request_id += 1
@@ -373,6 +405,9 @@ class RunSupervisor:
                 f"(tolerance {tol_p} m / {tol_a} rad)")
 
     def _execution_failed(self, why: str) -> None:
+        ex = self.executor
+        self._estimate = ex.estimator.pose if ex is not None and ex.estimator.started else None
+        self._estimate_stamp = self.last_target.stamp if self.last_target is not None else -np.inf
         self.executor = None
         if self.replans >= self.cfg.max_replans:
             return self._finish(RunState.FAILED, "replan_limit", f"{why}; {self.replans} replans used")

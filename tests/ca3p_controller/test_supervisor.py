@@ -296,6 +296,51 @@ def test_a_plan_that_ends_off_the_goal_is_replanned_not_reported_as_success():
     assert loop2.sup.state is RunState.SUCCEEDED and loop2.sup.result == "success"
 
 
+def test_with_no_fresh_pose_at_the_clearing_spot_the_rod_parks_behind_the_target_then_plans_anyway():
+    """The clearing spot is chosen for where the target is thought to be; when no fresh pose comes there (the
+    guess was off, seen after a blind push in the sim), the rod moves behind the target as the camera sees it
+    (it cannot be between the camera and the marker there), waits again, then the plan is asked for anyway."""
+    cfg = SupervisorConfig(clear_view=True, camera_position=CAMERA, marker_height=HEIGHT,
+                           workspace=((0.0, 0.5), (0.0, 0.5)), view_wait_s=1.0)
+    sup = RunSupervisor(BODY, HEIGHT, cfg)
+    target = (0.25, 0.2, 0.0)
+    rod = np.array([0.25, 0.26, 0.02])  # between the target and the camera
+    sup.tick(-0.5, rod, [Frame(-0.6, target)], {}, -0.6)
+    sup.set_goal((0.25, 0.45, 0.0), 0.0)
+    t, messages, out = 0.0, set(), None
+    for _ in range(1000):
+        out = sup.tick(t, rod, [], {}, -0.6)  # the camera sees nothing any more
+        messages.add(sup.message)
+        if out.request_plan:
+            break
+        rod = rod + out.velocity * DT
+        t += DT
+    assert out.request_plan and "planning anyway" in sup.message
+    assert any("behind the target" in m for m in messages), messages
+    assert rod[1] < target[1] - 0.05 and not rod_hides_point(rod, (target[0], target[1], HEIGHT), CAMERA)
+
+
+def test_after_a_blind_push_the_view_is_cleared_for_the_estimated_target_not_its_last_measurement():
+    """A push on the model after the marker was hidden moves the target centimetres from its last measured pose;
+    the clearing after the failure aims at the executor's estimate, and the next measurement replaces it."""
+    loop = Loop(_plan(), SupervisorConfig(stale_time_s=1.0, executor=ExecutorConfig(stale_time=1.0), clear_view=True,
+                                          camera_position=CAMERA, marker_height=HEIGHT))
+    loop.sup.set_goal(loop.plan.steps[-1].pose, loop.t)
+    loop.run_until(lambda o: o.request_plan, 5.0)
+    assert loop.answer()
+    loop.run_until(lambda o: o.command is not None and o.command.phase is Phase.PUSH, 8.0)
+    loop.run_until(lambda o: np.linalg.norm(o.velocity[:2]) > 0.01, 2.0)
+    loop.camera_on = False
+    loop.run_until(lambda o: loop.sup.state is RunState.CLEARING, 3.0)
+    measured, truth = np.asarray(loop.sup.last_target.pose), loop.plant.pose
+    guess = np.asarray(loop.sup._target_guess())
+    assert np.hypot(*(truth[:2] - measured[:2])) > 0.03  # pushed on for 1 s blind
+    assert np.hypot(*(truth[:2] - guess[:2])) < 0.01
+    loop.camera_on = True
+    loop.run_until(lambda o: loop.sup._estimate is None, 1.0)  # a fresh frame replaces the estimate
+    assert np.hypot(*(np.asarray(loop.sup._target_guess())[:2] - truth[:2])) < 0.005
+
+
 def test_a_stale_rod_pose_stops_the_pusher():
     loop = _started()
     assert loop.answer()
