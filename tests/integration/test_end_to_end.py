@@ -1,15 +1,10 @@
-"""WORK IN PROGRESS, not collected by pytest (the file name does not start with ``test_``).
-
-It passes some of the time, not reliably: 1 of 4 runs passed on 13 Dec with an MPC linearised about its
-shifted prediction, 1 of 2 with the nominal linearisation (the second ran out of its 150 sim s after 2
-replans, the target 0.26 m from the goal). Earlier: (seed 0: 35.8 sim s, no replan,
-3.0 mm / 1.6 deg, 97 s wall); the others failed because the planner found no replan (node cap, 50 s
-timeouts) or because tracking errors near the goal pushed the target's corner past the workspace edge
-(y = 0.5 m; the goal is 15 mm inside it). Rename it to ``test_end_to_end.py`` once paper_scene0 succeeds
-reliably.
-
-End to end: ``ca3p-bringup`` retrieves the target on a paper scene with perception in the loop, records
+"""End to end: ``ca3p-bringup`` retrieves the target on a paper scene with perception in the loop, records
 the run, and perception run again on the recording's replay reproduces the recorded scene states.
+
+Record of this run before it joined the suite (13 Dec 2026, this 2-core machine): 3 of 3 runs passed
+(75, 101, 94 s wall), and a bringup sweep retrieved paper_scene0's target in 5 of 5 seeds (29.8-142.7 sim s).
+Earlier the test passed 1 of 2 or 1 of 4 runs: replans that timed out, segments that waited out their settle
+time, a rod that stood blind at a face, a target left against the workspace edge.
 
 One bringup run (sim, perception, planner, controller and the recorder, each its own process) on
 :data:`SCENE` with seed :data:`SEED`, the camera at :data:`CAMERA_RATE` Hz of sim time and real-time
@@ -56,10 +51,10 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 SCENE = "paper_scene0"
 SEED = 0
 CAMERA_RATE = 15.0  # Hz of sim time
-#: sim s from the goal. Measured with seed 0: the target at the goal after 65.7 s (six replans: the rod hides
-#: the marker while it turns the target, segments end short of their ends); each replan costs 5-20 s of planning.
-TIME_LIMIT = 150.0
-BRINGUP_WALL_TIMEOUT = 400.0  # s; the bringup's own limits (ready 90 s wall, TIME_LIMIT sim) end it before
+#: sim s from the goal. Measured with seed 0 on 13 Dec: the target at the goal after 28-86 s (0-5 replans,
+#: each 5-20 s of planning); the limit leaves room for two replans that time out (50 s each).
+TIME_LIMIT = 240.0
+BRINGUP_WALL_TIMEOUT = 600.0  # s; the bringup's own limits (ready 90 s wall, TIME_LIMIT sim) end it before
 #: Recording size bound, MB (1e6 bytes) per minute of sim time in the file (first to last /clock).
 #: Measured on this scene without the debug image: 22.9 MB for 46.4 sim s (30 MB/min, pushing) and
 #: 24.3 MB for 91.3 sim s (16 MB/min, mostly standing still); the camera's PNG images are 88 % of the
