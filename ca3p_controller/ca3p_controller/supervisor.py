@@ -278,7 +278,8 @@ class RunSupervisor:
                 self._finish(RunState.SUCCEEDED, "success", "plan executed")
         elif cmd.phase is Phase.FAILED:
             self._execution_failed(f"{cmd.failure}: {cmd.message}")
-        elif last_target_stamp is None or self.executor.target_age(self.exec_time(t)) > self.cfg.stale_time_s:
+        elif cmd.phase is Phase.PUSH and (last_target_stamp is None
+                                          or self.executor.target_age(self.exec_time(t)) > self.cfg.stale_time_s):
             age = "ever" if last_target_stamp is None else f"for {t - last_target_stamp:.2f} s"
             self.message = f"target not measured {age}: pusher stopped"
         else:
