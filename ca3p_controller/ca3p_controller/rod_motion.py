@@ -64,6 +64,13 @@ def rod_hides_point(rod, point, camera, margin: float = 0.025, samples: int = 20
     return bool(np.any(near & (ray[:, 2] >= rod[2])))
 
 
+def away_from_camera(point, camera) -> np.ndarray:
+    """Unit vector (2,) in the world xy plane from ``camera`` to ``point`` (x, y[, z]): a rod beyond the point
+    along it is behind the point as the camera sees it, never between them."""
+    d = np.asarray(point, float)[:2] - np.asarray(camera, float)[:2]
+    return d / max(float(np.linalg.norm(d)), 1e-9)
+
+
 def view_clearing_waypoints(rod, point, camera, safe_height: float, speed: float, workspace=None,
                             distance: float = 0.1, margin: float = 0.025) -> list:
     """Free-motion waypoints that take the rod out of the camera's line of sight to ``point``.
@@ -93,8 +100,7 @@ def view_clearing_waypoints(rod, point, camera, safe_height: float, speed: float
     if clear:
         spot = min(clear, key=lambda q: float(np.hypot(*(q - rod[:2]))))
     else:
-        away = p[:2] - c[:2]
-        away = away / max(float(np.linalg.norm(away)), 1e-9)
+        away = away_from_camera(p, c)
         spot = (max(spots, key=lambda q: float((q - p[:2]) @ away)) if len(spots)
                 else p[:2] + distance * away)
     return up + [(np.array([spot[0], spot[1], z]), float(speed))]

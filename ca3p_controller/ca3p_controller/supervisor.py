@@ -51,7 +51,7 @@ from .executor import (
     PlanExecutor,
     PlanRejected,
 )
-from .rod_motion import follow_waypoints, view_clearing_waypoints
+from .rod_motion import away_from_camera, follow_waypoints, view_clearing_waypoints
 
 
 class RunState(enum.StrEnum):
@@ -349,8 +349,7 @@ class RunSupervisor:
         self._parked = True
         if p is None or cfg.camera_position is None:
             return False
-        away = np.asarray(p[:2], float) - np.asarray(cfg.camera_position[:2], float)
-        spot = np.asarray(p[:2], float) + cfg.view_distance * away / max(float(np.linalg.norm(away)), 1e-9)
+        spot = np.asarray(p[:2], float) + cfg.view_distance * away_from_camera(p, cfg.camera_position)
         if cfg.workspace is not None:
             (xl, xh), (yl, yh) = cfg.workspace
             spot = np.clip(spot, [xl, yl], [xh, yh])
