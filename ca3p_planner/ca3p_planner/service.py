@@ -101,10 +101,11 @@ def grown_workspace(scene: Scene, start, tolerance: float) -> Scene:
         return scene
     need_lo, need_hi = lo - 2.0 * ROD_RADIUS, hi + 2.0 * ROD_RADIUS  # where the rod behind each side reaches
     m, eps = 0.001, 1e-4  # a grown side gets 1 mm more; a rod that fits within 0.1 mm grows nothing
-    grown_x = (xl if need_lo[0] >= xl - eps else float(need_lo[0]) - m, xh if need_hi[0] <= xh + eps else
-               float(need_hi[0]) + m)
-    grown_y = (yl if need_lo[1] >= yl - eps else float(need_lo[1]) - m, yh if need_hi[1] <= yh + eps else
-               float(need_hi[1]) + m)
+
+    def side(edge: float, need: float, sign: float) -> float:  # sign -1: a lower edge, +1: an upper one
+        return edge if sign * (need - edge) <= eps else float(need) + sign * m
+    grown_x = (side(xl, need_lo[0], -1.0), side(xh, need_hi[0], 1.0))
+    grown_y = (side(yl, need_lo[1], -1.0), side(yh, need_hi[1], 1.0))
     if grown_x == (xl, xh) and grown_y == (yl, yh):
         return scene
     return replace(scene, workspace_x=grown_x, workspace_y=grown_y)
