@@ -87,9 +87,10 @@ class ExecutorConfig:
     contact_loss_gap: float = 0.004  #: m
     contact_loss_time: float = 0.3  #: s
     max_obstacle_deviation: float = 0.03  #: m
-    #: s without a camera frame while pushing: the model carries the estimate this long (the rod may hide the
-    #: target's marker), then the push fails with ``stale_perception``
-    stale_time: float = 1.0
+    #: s without a camera frame while pushing: the model carries the estimate this long (the rod hides the
+    #: target's marker while it pushes a face on the camera's side, in the sim for 2-3 s at a time), then the
+    #: push fails with ``stale_perception``
+    stale_time: float = 3.0
     settle_time: float = 3.0  #: s after a segment's nominal end tracking its end state (MPC) at most
     #: s: tracking errors are measured to the nominal point nearest to the target at most this far behind the
     #: re-timed nominal's clock (a push that falls behind the clock is not off its path; the MPC still tracks

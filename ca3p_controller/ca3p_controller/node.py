@@ -72,12 +72,12 @@ class ControllerNode(Node):
                                             "this far behind the nominal's clock (0 = to the clock's), s"))
         p("goal_stop_fraction", 0.7, _float(0.0, 1.0, "a fresh target pose within this fraction of the execution "
                                                       "tolerance ends the plan early (0 = never)"))
-        p("max_replans", 8, ParameterDescriptor(description="replans per run before it fails",
+        p("max_replans", 12, ParameterDescriptor(description="replans per run before it fails",
                                                 integer_range=[IntegerRange(from_value=0, to_value=100, step=1)]))
         p("max_plan_failures", 5, ParameterDescriptor(description="failed /plan answers per run before it fails",
                                                       integer_range=[IntegerRange(from_value=1, to_value=100, step=1)]))
         p("plan_timeout", 120.0, _float(1.0, 3600.0, "wait for a /plan answer before it counts as failed, s"))
-        p("stale_time", 1.0, _float(0.05, 10.0, "target measurement age that stops the pusher while it touches "
+        p("stale_time", 3.0, _float(0.05, 10.0, "target measurement age that stops the pusher while it touches "
                                                 "the target (the model carries the estimate until then), s"))
         p("clear_view", True, ParameterDescriptor(description="before each /plan request, move the rod out of "
                                                   "the camera's view of the target and wait for a fresh pose"))

@@ -80,7 +80,7 @@ class SupervisorConfig:
     plan_wait_s: float = 10.0  #: s (sim) to wait for the control sequence of an answered request
     plan_timeout_s: float = 120.0  #: s (sim) to wait for a /plan answer before counting a failed request
     retry_delay_s: float = 1.0  #: s (sim) between a failed /plan request and the next one
-    stale_time_s: float = 1.0  #: s without a target measurement that stops the pusher while it touches the target
+    stale_time_s: float = 3.0  #: s without a target measurement that stops the pusher while it touches the target
     rod_stale_time_s: float = 0.5  #: s without a rod pose that stops the pusher (always)
     #: clear the camera's view of the target and wait for a fresh target pose before each /plan request
     clear_view: bool = False

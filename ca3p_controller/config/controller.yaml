@@ -13,10 +13,10 @@ ca3p_controller:
     max_obstacle_deviation: 0.03        # m: obstacle distance from its planned pose that asks for a new plan
     max_lag: 1.5                        # s: tracking error to the nearest nominal point this far behind the clock (0: clock)
     goal_stop_fraction: 0.7             # fresh target within this fraction of the execution tolerance ends the plan
-    max_replans: 8                      # replans per run (after execution failures) before the run fails
+    max_replans: 12                     # replans per run (after execution failures) before the run fails
     max_plan_failures: 5                # failed /plan answers per run before the run fails
     plan_timeout: 120.0                 # s: a /plan request unanswered this long counts as failed
-    stale_time: 1.0                     # s: target measurement age that stops the pusher while it touches the target
+    stale_time: 3.0                     # s: target measurement age that stops the pusher while it touches the target
     clear_view: true                    # before each /plan request: rod out of the camera's view, wait for a fresh pose
     tabletop: ""                        # tabletop.yaml for the camera position ("" = the shipped one)
     view_distance: 0.1                  # m: rod's parking spot from the target while clearing the view

@@ -301,7 +301,7 @@ def test_the_node_refuses_goals_it_cannot_reach_with_a_clear_reason():
         from ca3p_msgs_py.tabletop import load_tabletop
         cfg = node.supervisor.cfg
         assert cfg.clear_view and cfg.camera_position == pytest.approx(tuple(load_tabletop().camera.position))
-        assert cfg.stale_time_s == cfg.executor.stale_time == 1.0 and cfg.executor.max_lag == 1.5
+        assert cfg.stale_time_s == cfg.executor.stale_time == 3.0 and cfg.executor.max_lag == 1.5
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
