@@ -1,14 +1,9 @@
-"""WORK IN PROGRESS, not collected by pytest (the file name does not start with ``test_``).
-
-Record (13 Dec 2026, this 2-core machine, the code of commit be4e501): 4 of 5 runs passed (75, 101, 94 s wall,
-and once inside a fresh-clone ``make test``); the fifth used up its 8 replans (two blind pushes that went
-stale, three 20 mm tracking errors while pushing a box, a missed contact, two plans that ended 11 and 19 mm
-from the goal). A bringup sweep retrieved paper_scene0's target in 5 of 5 seeds (29.8-142.7 sim s). Earlier
-it passed 1 of 2 or 1 of 4 runs. Rename it to ``test_end_to_end.py`` once paper_scene0 succeeds reliably (a CI
-failure lands nothing).
-
-End to end: ``ca3p-bringup`` retrieves the target on a paper scene with perception in the loop, records
+"""End to end: ``ca3p-bringup`` retrieves the target on a paper scene with perception in the loop, records
 the run, and perception run again on the recording's replay reproduces the recorded scene states.
+
+Record (13 Dec 2026, this 2-core machine): with ``stale_time`` 3 s (commit 9f81aad) 4 of 4 runs passed
+(81-96 s wall, 39-41 sim s to the goal, no replan); with the old 1 s it passed 4 of 5 (the rod hides the
+target's marker while it pushes a face on the camera's side, 1.5-3.4 s in one push of this plan).
 
 One bringup run (sim, perception, planner, controller and the recorder, each its own process) on
 :data:`SCENE` with seed :data:`SEED`, the camera at :data:`CAMERA_RATE` Hz of sim time and real-time
