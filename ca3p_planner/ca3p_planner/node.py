@@ -66,7 +66,7 @@ class PlannerNode(Node):
             description="until the first scene message, plan with the scene file's poses"))
         p("target_stale_s", 1.0, _float(0.0, 3600.0, "the target's last measurement may be at most this old, s"))
         p("obstacle_stale_s", 60.0, _float(0.0, 1e6, "an obstacle's last measurement may be at most this old, s"))
-        p("start_workspace_tolerance", 0.02, _float(0.0, 0.1, "a start footprint at most this far out of the "
+        p("start_workspace_tolerance", 0.05, _float(0.0, 0.1, "a start footprint at most this far out of the "
                                                             "workspace is planned in a workspace grown to hold "
                                                             "it and the rod behind it (0 = refused), m"))
         p("scene_topic", names.SCENE_STATE, ParameterDescriptor(description="scene-state MarkerArray topic"))

@@ -55,7 +55,7 @@ class ServiceSettings:
     #: m: a start whose target footprint sticks out of the workspace by at most this much (a tracking error
     #: near the edge carried it there) is planned in a workspace grown just enough to hold it and the rod
     #: behind it (:func:`grown_workspace`); 0: refused, and no growth
-    start_workspace_tolerance: float = 0.02
+    start_workspace_tolerance: float = 0.05
 
     def __post_init__(self):
         if self.planner not in PLANNERS:

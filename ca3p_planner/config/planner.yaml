@@ -11,5 +11,5 @@ ca3p_planner:
     use_file_poses: true            # plan with the file's poses until the first scene message
     target_stale_s: 1.0             # s
     obstacle_stale_s: 60.0          # s
-    start_workspace_tolerance: 0.02 # m: a start footprint this far out is planned in a workspace grown to hold it and the rod
+    start_workspace_tolerance: 0.05 # m: a start footprint this far out is planned in a workspace grown to hold it and the rod
     scene_topic: scene/state

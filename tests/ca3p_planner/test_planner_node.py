@@ -275,6 +275,26 @@ def test_a_start_a_little_out_of_the_workspace_is_planned_in_a_grown_one_and_far
     assert grown_workspace(scene, scene.target.pose, 0.02) is scene  # 15 mm from the edge: the rod just fits
 
 
+def test_the_default_start_tolerance_holds_a_target_pushed_22_mm_out():
+    """Seen in the closed loop on paper_scene0 (the end-to-end test inside ``make test``): a tracking error in
+    the last segment carried the target's corner 21.6 mm beyond y = 0.5, and with a 20 mm tolerance five /plan
+    requests were refused (invalid_start) and the run failed. The default now grows the workspace for it."""
+    from ca3p_planner.planner import plan
+    from ca3p_planner.problem import PlannerOptions
+    from ca3p_planner.service import ServiceSettings, grown_workspace
+
+    scene = load_scene("paper_scene0")
+    poses = {"target": (0.15949, 0.46007, 2.13208), "box_1": (0.08558, 0.26757, 2.71528),
+             "box_2": (0.26528, 0.28773, 0.21768), "box_3": (0.39999, 0.25001, 1.88502)}
+    scene = scene.with_poses(poses)
+    tolerance = ServiceSettings().start_workspace_tolerance
+    assert grown_workspace(scene, poses["target"], 0.02) is scene
+    grown = grown_workspace(scene, poses["target"], tolerance)
+    assert grown.workspace_y[1] == pytest.approx(0.5216 + 0.016, abs=3e-4)
+    result = plan(grown, "ca3p", PlannerOptions(seed=1, time_limit=20.0))
+    assert result.plan is not None, result.stats
+
+
 def test_a_target_pushed_to_the_edge_gets_room_for_the_rod_behind_it():
     """Seen in the closed loop on paper_scene0: the last push left the target 12 mm past the goal, its footprint
     inside the workspace but 3 mm from the edge, where the rod no longer fits behind it; in the strict workspace
