@@ -167,13 +167,9 @@ def run_case(body: PushedBody, height: float, case: Case, plant_cfg: PlantConfig
 
 def reference_state(ex: PlanExecutor, t: float, nom: np.ndarray) -> tuple[np.ndarray, float]:
     """The nominal point the executor tracks this tick and its lag behind the clock (s): with path following
-    (``ExecutorConfig.max_lag``) the executor's reference time, else the clock's nominal ``nom``."""
-    tau_ref = getattr(ex, "_tau_ref", None)
-    if tau_ref is None:
-        return nom, 0.0
-    seg = ex.segments[ex.segment]
-    tau_clock = float(t) - ex._t_seg
-    return seg.state_at(float(tau_ref)), max(0.0, min(tau_clock, seg.duration) - float(tau_ref))
+    (``ExecutorConfig.max_lag``) the executor's reference, else the clock's nominal ``nom``."""
+    tracked = ex.tracked_state(t) if ex.cfg.max_lag > 0 else None
+    return (nom, 0.0) if tracked is None else tracked
 
 
 def _converged(t, pos, ang) -> float | None:

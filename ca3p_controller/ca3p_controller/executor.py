@@ -458,3 +458,13 @@ class PlanExecutor:
             return None
         seg = self.segments[self.segment]
         return seg.state_at(self._tau_mpc if self.cfg.max_lag > 0 else float(t) - self._t_seg)
+
+    def tracked_state(self, t: float) -> tuple[np.ndarray, float] | None:
+        """While pushing: the nominal state the last tick measured the tracking errors to (the path point nearest
+        to the target, at most ``max_lag`` behind the clock) and its lag (s) behind the clock at execution time
+        ``t``; None otherwise."""
+        if self.phase is not Phase.PUSH:
+            return None
+        seg = self.segments[self.segment]
+        tau_clock = min(float(t) - self._t_seg, seg.duration)
+        return seg.state_at(self._tau_ref), max(0.0, tau_clock - self._tau_ref)
