@@ -49,6 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="goal pose in world (m, m, rad); default: the scene's goal")
     p.add_argument("--out", required=True, type=Path, help="where to write the plan JSON")
     p.add_argument("--png", type=Path, default=None, help="also draw the plan into this PNG")
+    p.add_argument("--tree-png", type=Path, default=None,
+                   help="also draw the search tree into this PNG (written with or without a plan: where it got stuck)")
     return p
 
 
@@ -61,7 +63,7 @@ def main(argv=None) -> int:
         return 2
     try:
         scene = load_scene(args.scene)
-        result = plan(scene, args.planner, options, start=args.start, goal=args.goal)
+        result = plan(scene, args.planner, options, start=args.start, goal=args.goal, keep_tree=bool(args.tree_png))
     except SceneError as exc:
         print(f"ca3p-plan: invalid scene: {exc}", file=sys.stderr)
         return 2
@@ -70,6 +72,13 @@ def main(argv=None) -> int:
         return 2
     summary = {"ok": result.ok, "code": result.code.value,
                **{k: v for k, v in result.stats.items() if not isinstance(v, dict)}}
+    if args.tree_png:
+        from .plan_plot import save_tree_png
+
+        args.tree_png.parent.mkdir(parents=True, exist_ok=True)
+        save_tree_png(result.tree, scene, args.tree_png, result.plan,
+                      f"{scene.name} / {args.planner}, seed {args.seed}: {result.code.value}, {result.tree.n} nodes, "
+                      f"{result.stats.get('planning_time_s', 0):.1f} s")
     if not result.ok:
         print(json.dumps(summary))
         print(f"ca3p-plan: no plan ({result.code.value}) after {result.stats.get('nodes')} nodes, "

@@ -1,4 +1,5 @@
-"""PNG of a plan: the slider's centre path, its footprints, rod contacts and the obstacles' motion.
+"""PNGs of a plan (the slider's centre path, its footprints, rod contacts and the obstacles' motion) and of a
+search tree (every node's target position, coloured by contact with an obstacle).
 
 Uses :mod:`ca3p_msgs_py.plotting` (matplotlib, Agg backend) for the scene; world frame, metres.
 """
@@ -11,6 +12,8 @@ import numpy as np
 from ca3p_msgs_py.plan import Plan
 from ca3p_msgs_py.plotting import draw_body, draw_scene, plt
 from ca3p_msgs_py.scene import Scene
+
+from .tree import Tree
 
 
 def save_plan_png(plan: Plan, scene: Scene, path, footprints: int = 8) -> Path:
@@ -40,6 +43,35 @@ def save_plan_png(plan: Plan, scene: Scene, path, footprints: int = 8) -> Path:
     st = plan.stats
     ax.set_title(f"{plan.scene} / {plan.planner}: {len(steps)} steps, {plan.path_length:.3f} m, "
                  f"{plan.face_switches} switches, {st.get('planning_time_s', float('nan')):.2f} s", fontsize=8)
+    ax.legend(loc="lower right", fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return Path(path)
+
+
+def save_tree_png(tree: Tree, scene: Scene, path, plan: Plan | None = None, title: str = "") -> Path:
+    """Draw a search ``tree`` over ``scene`` (bodies at their start poses) and write a PNG to ``path``.
+
+    Grey lines: the edges (target centre, parent to child); dots: the nodes, red where the target touches an
+    obstacle (no face switch there), blue where it is free; red line: ``plan``'s centre path when given.
+    """
+    n = tree.n
+    fig, ax = plt.subplots(figsize=(6, 6), dpi=120)
+    draw_scene(ax, scene, labels=True)
+    xy, parent = tree.pose[:n, :2], tree.parent[:n]
+    child = np.flatnonzero(parent >= 0)
+    segments = np.stack([xy[parent[child]], xy[child]], axis=1)  # (edges, 2 ends, xy)
+    lines = np.full((len(child) * 3, 2), np.nan)
+    lines[0::3], lines[1::3] = segments[:, 0], segments[:, 1]
+    ax.plot(lines[:, 0], lines[:, 1], "-", color="0.45", lw=0.4)
+    touching = tree.touching[:n]
+    ax.plot(xy[~touching, 0], xy[~touching, 1], ".", color="#1f77b4", ms=2.5, label="node, target free")
+    ax.plot(xy[touching, 0], xy[touching, 1], ".", color="#d62728", ms=2.5, label="node, target touches an obstacle")
+    if plan is not None:
+        p = np.array([s.pose[:2] for s in plan.steps])
+        ax.plot(p[:, 0], p[:, 1], "-", color="k", lw=1.5, label="plan")
+    ax.set_title(title or f"{scene.name}: search tree, {n} nodes", fontsize=8)
     ax.legend(loc="lower right", fontsize=6)
     fig.tight_layout()
     fig.savefig(path)

@@ -34,6 +34,7 @@ class PlanResult:
     plan: Plan | None
     code: PlanCode
     stats: dict = field(default_factory=dict)
+    tree: Tree | None = None  #: the search tree, when :func:`plan` was asked to keep it (``keep_tree``)
 
     @property
     def ok(self) -> bool:
@@ -52,10 +53,11 @@ def make_search(problem: PlanningProblem, planner: str, options: PlannerOptions,
 
 
 def plan(scene: Scene, planner: str = "ca3p", options: PlannerOptions | None = None, start=None, goal=None,
-         t0: float | None = None) -> PlanResult:
+         t0: float | None = None, keep_tree: bool = False) -> PlanResult:
     """Plan the retrieval of ``scene``'s target from ``start`` (default: its pose) to ``goal`` (default: the scene's).
 
-    ``t0`` (``time.perf_counter()`` value) starts the time limit's clock; default now.
+    ``t0`` (``time.perf_counter()`` value) starts the time limit's clock; default now. ``keep_tree``: the result
+    holds the search tree (to draw it: :func:`ca3p_planner.plan_plot.save_tree_png`), with or without a plan.
     """
     t0 = time.perf_counter() if t0 is None else t0
     options = options or PlannerOptions()
@@ -69,14 +71,14 @@ def plan(scene: Scene, planner: str = "ca3p", options: PlannerOptions | None = N
     stats["stop_reason"] = result.reason
     if result.goal_node is None:
         code = PlanCode.TIMEOUT if result.reason == "time_limit" else PlanCode.NO_PATH
-        return PlanResult(None, code, stats)
+        return PlanResult(None, code, stats, search.tree if keep_tree else None)
     the_plan = extract_path(problem, search.tree, result.goal_node, search.body, search.model.obstacle_names,
                             planner, options.seed)
     stats.update(plan_stats(the_plan, problem))
     stats["planning_time_s"] = time.perf_counter() - t0
     the_plan.stats = {k: v for k, v in stats.items() if not isinstance(v, dict)}
     the_plan.stats["rejections"] = stats.get("rejections", {})
-    return PlanResult(the_plan, PlanCode.OK, the_plan.stats)
+    return PlanResult(the_plan, PlanCode.OK, the_plan.stats, search.tree if keep_tree else None)
 
 
 def extract_path(problem: PlanningProblem, tree: Tree, goal_node: int, body: PushedBody, obstacle_names,

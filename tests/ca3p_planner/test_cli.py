@@ -37,6 +37,21 @@ def test_plan_cli_writes_plan_json_and_png(tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
 
 
+def test_plan_cli_draws_the_search_tree_with_and_without_a_plan(tmp_path):
+    """``--tree-png``: the tree of a search that found a plan, and of one stopped by the node cap (exit 1, no plan
+    JSON, the picture still written: it shows where the search got stuck)."""
+    ok_png, cap_png = tmp_path / "tree_ok.png", tmp_path / "tree_cap.png"
+    r = run("ca3p-plan", "--scene", "paper_scene2", "--seed", "0", "--out", tmp_path / "plan.json",
+            "--tree-png", ok_png, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    r = run("ca3p-plan", "--scene", "paper_scene1", "--seed", "0", "--max-nodes", "20", "--out",
+            tmp_path / "none.json", "--tree-png", cap_png, cwd=tmp_path)
+    assert r.returncode == 1 and "no plan" in r.stderr, r.stderr
+    assert not (tmp_path / "none.json").exists()
+    for png in (ok_png, cap_png):
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+
+
 @pytest.mark.parametrize("args, words", [
     (["--scene", "paper_scene9"], "unknown scene name"),
     (["--scene", "paper_scene4", "--start", "0.25", "nan", "1.57"], "invalid_start"),
