@@ -79,7 +79,11 @@ def test_sigint_ends_everything_cleanly(processes, tmp_path):
     assert (out / "paths.png").is_file()
 
 
-def test_killed_node_ends_the_set_with_exit_3(processes, tmp_path):
+@pytest.mark.parametrize("victim, node_name, sig", [("planner", "ca3p_planner", signal.SIGKILL),
+                                                     ("sim", "ca3p_sim", signal.SIGTERM)])
+def test_killed_node_ends_the_set_with_exit_3(processes, tmp_path, victim, node_name, sig):
+    """A node killed mid-run, with SIGKILL (no chance to clean up) or SIGTERM (it shuts down on its own): the
+    bringup names it, ends the rest, and the recording is complete."""
     shm_before = _shm_locks()
     out = tmp_path / "run"
     bringup = _start_bringup(processes, out, "--record", "run.mcap")
@@ -87,13 +91,15 @@ def test_killed_node_ends_the_set_with_exit_3(processes, tmp_path):
     pids = _pids(bringup)
     assert set(pids) == {"recorder", "sim", "planner"}, bringup.log_text()
     time.sleep(1.5)
-    os.kill(pids["planner"], signal.SIGKILL)
+    os.kill(pids[victim], sig)
     assert bringup.wait(60.0) == 3, bringup.log_text()
     text = bringup.log_text()
-    assert "node 'planner' (ca3p_planner) died during the run (killed by signal 9)" in text
+    assert f"node '{victim}' ({node_name}) died during the run (" in text, text
+    if sig == signal.SIGKILL:
+        assert f"(killed by signal {int(sig)})" in text
     _assert_nothing_left(bringup, pids, shm_before)
     s = json.loads((out / "summary.json").read_text())
-    assert s["exit_code"] == 3 and s["reason"] == "node_died: planner"
+    assert s["exit_code"] == 3 and s["reason"] == f"node_died: {victim}"
     rec = Recording(out / "run.mcap")
     assert rec.complete, rec.recovery_error  # the recorder was stopped with SIGINT: footer written
     topics = {}
