@@ -14,6 +14,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import json  # noqa: E402
+import math  # noqa: E402
 import multiprocessing as mp  # noqa: E402
 import platform  # noqa: E402
 import statistics  # noqa: E402
@@ -23,7 +24,7 @@ from pathlib import Path  # noqa: E402
 
 from ca3p_msgs_py.scene_io import shipped_scene_names  # noqa: E402
 
-from .problem import PLANNERS  # noqa: E402
+from .problem import PLANNERS, PlannerOptions  # noqa: E402
 
 #: The paper's Table I (30 trials a scene): success count, time mean/std (s), length mean/std (m).
 PAPER = {
@@ -40,8 +41,8 @@ FAIL_TIME, FAIL_LENGTH = 130.0, 2.0
 
 EPILOG = """\
 DIR/results.json: {"machine": {cpu, cores, python, numpy, platform}, "caps": {time_limit_s, max_nodes,
-  goal_bias}, "jobs": J, "seed": S, "trials": [{scene, planner, trial, seed, success, planned, validated
-  (true/false, null without a validator), violations, planning_time_s, path_length_m, nodes, face_switches,
+  goal_bias, switch_penalty_m}, "jobs": J, "seed": S, "trials": [{scene, planner, trial, seed, success, planned,
+  validated (true/false, null without a validator), violations, planning_time_s, path_length_m, nodes, face_switches,
   obstacles_moved, max_obstacle_displacement_m, final_position_error_m, final_angle_error_rad, failure
   (null, "timeout", "no_path", "invalid_plan: KIND ...", "error: ...")}, ...]}
 DIR/table.md: Table I layout, ours beside the paper's. DIR/boxplots.png: Fig. 7 layout (failures drawn at
@@ -70,7 +71,6 @@ def run_trial(task: dict) -> dict:
     from ca3p_msgs_py.scene_io import load_scene
 
     from .planner import plan
-    from .problem import PlannerOptions
 
     t0 = time.perf_counter()
 
@@ -78,7 +78,8 @@ def run_trial(task: dict) -> dict:
     rec.update(success=False, planned=False, validated=None, violations=None, failure=None)
     try:
         scene = load_scene(task["scene"])
-        options = PlannerOptions(time_limit=task["time_limit"], max_nodes=task["max_nodes"], seed=task["seed"])
+        options = PlannerOptions(time_limit=task["time_limit"], max_nodes=task["max_nodes"], seed=task["seed"],
+                                 switch_penalty=task["switch_penalty"])
         result = plan(scene, task["planner"], options, t0=t0)
     except Exception as exc:  # a broken trial is recorded, not fatal to the benchmark
         rec.update(failure=f"error: {type(exc).__name__}: {exc}", planning_time_s=time.perf_counter() - t0)
@@ -154,7 +155,8 @@ def write_table(trials: list[dict], scenes: list[str], planners: list[str], path
         return ours + ref
 
     lines = ["# Planning benchmark (Table I layout)", "",
-             f"Caps: {caps['time_limit_s']} s wall clock, {caps['max_nodes']} nodes; success = validated plan. "
+             f"Caps: {caps['time_limit_s']} s wall clock, {caps['max_nodes']} nodes; CA3P switch penalty "
+             f"{caps.get('switch_penalty_m', 0.01)} m; success = validated plan. "
              "Ours first, the paper's Table I in brackets (i7-12700). Time: mean±std (median), s; length: m.", "",
              head.rstrip("\n")]
     for what, label in (("success", "Success"), ("planned", "Plans found (before validation)"),
@@ -215,6 +217,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=1, help="base seed: trial i uses seed + i (default 1)")
     p.add_argument("--time-limit", type=float, default=50.0, help="wall-clock seconds per trial (default 50)")
     p.add_argument("--max-nodes", type=int, default=1500, help="tree node cap per trial (default 1500)")
+    p.add_argument("--switch-penalty", type=float, default=PlannerOptions.switch_penalty, metavar="M",
+                   help="CA3P's face-switch penalty in the nearest query, m (default %(default)s; the paper: 0)")
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     return p
@@ -234,10 +238,15 @@ def main(argv=None) -> int:
     if args.trials < 1 or args.jobs < 1 or args.max_nodes < 1 or not args.time_limit > 0:
         print("ca3p-bench: --trials, --jobs, --max-nodes and --time-limit must be positive", file=sys.stderr)
         return 2
+    if not args.switch_penalty >= 0 or not math.isfinite(args.switch_penalty):
+        print(f"ca3p-bench: --switch-penalty must be a finite number >= 0, got {args.switch_penalty}", file=sys.stderr)
+        return 2
     args.out.mkdir(parents=True, exist_ok=True)
     tasks = [{"scene": s, "planner": p, "trial": i, "seed": args.seed + i, "time_limit": args.time_limit,
-              "max_nodes": args.max_nodes} for p in args.planner for s in args.scene for i in range(args.trials)]
-    caps = {"time_limit_s": args.time_limit, "max_nodes": args.max_nodes, "goal_bias": 0.1}
+              "max_nodes": args.max_nodes, "switch_penalty": args.switch_penalty}
+             for p in args.planner for s in args.scene for i in range(args.trials)]
+    caps = {"time_limit_s": args.time_limit, "max_nodes": args.max_nodes, "goal_bias": 0.1,
+            "switch_penalty_m": args.switch_penalty}
     machine = machine_info()
     print(f"ca3p-bench: {len(tasks)} trials on {machine['cpu']} ({machine['cores']} cores), {args.jobs} jobs, "
           f"python {machine['python']}, numpy {machine['numpy']}", file=sys.stderr)

@@ -45,8 +45,6 @@ OFFSET_TOL = 1e-7
 REPLAN_POSITION, REPLAN_ANGLE = 0.002, 0.02
 #: Steps a random extension may take towards its sample (RRT-connect style, on one face).
 EXTEND_STEPS = 1
-#: A face switch must bring the nearest point this much closer to the sample than staying (m).
-SWITCH_PENALTY = 0.01
 #: Extra score (m) of a goal-directed extension that starts with a face switch.
 SWITCH_COST = 0.05
 #: Goal-directed extensions start from the node with the least ``COST_WEIGHT * path so far + Dubins length``.
@@ -114,7 +112,8 @@ class CA3P:
     def nearest_reachable(self, q) -> tuple[int, int, int, float, float]:
         """Line 4: nearest point to ``q`` over every node's reachable sets: ``(node, face, sample, alpha, d2)``."""
         t = self.tree
-        return self.reach.project(q, t.pose[: t.n], t.reach[: t.n], t.ray_ok[: t.n], t.face[: t.n], SWITCH_PENALTY)
+        return self.reach.project(q, t.pose[: t.n], t.reach[: t.n], t.ray_ok[: t.n], t.face[: t.n],
+                                  self.options.switch_penalty)
 
     def generating_state(self, near) -> int:
         """Line 5: the generating state (tree node) of the reachable set that holds the nearest point."""

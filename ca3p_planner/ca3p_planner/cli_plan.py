@@ -43,6 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=None, help="random seed (same seed and caps give the same plan)")
     p.add_argument("--time-limit", type=float, default=50.0, help="wall-clock limit in seconds (default 50)")
     p.add_argument("--max-nodes", type=int, default=1500, help="tree node cap (default 1500)")
+    p.add_argument("--switch-penalty", type=float, default=PlannerOptions.switch_penalty, metavar="M",
+                   help="CA3P's face-switch penalty in the nearest query, m (default %(default)s; the paper: 0)")
     p.add_argument("--start", type=float, nargs=3, metavar=("X", "Y", "THETA"),
                    help="target start pose in world (m, m, rad); default: the scene's target pose")
     p.add_argument("--goal", type=float, nargs=3, metavar=("X", "Y", "THETA"),
@@ -57,7 +59,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        options = PlannerOptions(time_limit=args.time_limit, max_nodes=args.max_nodes, seed=args.seed)
+        options = PlannerOptions(time_limit=args.time_limit, max_nodes=args.max_nodes, seed=args.seed,
+                                 switch_penalty=args.switch_penalty)
     except ValueError as exc:
         print(f"ca3p-plan: {exc}", file=sys.stderr)
         return 2

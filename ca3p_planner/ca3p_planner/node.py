@@ -57,6 +57,8 @@ class PlannerNode(Node):
         p("planner", "ca3p", ParameterDescriptor(description=f"planner variant: {', '.join(PLANNERS)}"))
         p("time_limit", 50.0, _float(0.1, 3600.0, "planning time limit, wall-clock seconds"))
         p("max_nodes", 1500, _int(10, 1_000_000, "tree node cap per plan"))
+        p("switch_penalty", 0.01, _float(0.0, 1.0, "CA3P: a face switch must bring the nearest reachable point this "
+                                                   "much closer to the sample than staying, m (the paper: 0)"))
         p("seed", -1, _int(-1, 2**31 - 1, "random seed of the planner (request k uses seed + k - 1); "
                                           "-1 = a fresh seed per request"))
         p("position_tolerance", 0.0, _float(0.0, 1.0, "default goal position tolerance, m (0 = the scene's); "
@@ -76,6 +78,7 @@ class PlannerNode(Node):
         settings = ServiceSettings(
             planner=str(g("planner").value), time_limit_s=float(g("time_limit").value),
             max_nodes=int(g("max_nodes").value), seed=None if seed < 0 else seed,
+            switch_penalty=float(g("switch_penalty").value),
             position_tolerance=float(g("position_tolerance").value), angle_tolerance=float(g("angle_tolerance").value),
             use_file_poses=bool(g("use_file_poses").value), target_stale_s=float(g("target_stale_s").value),
             obstacle_stale_s=float(g("obstacle_stale_s").value),
@@ -95,6 +98,7 @@ class PlannerNode(Node):
                                f"time limit {settings.time_limit_s} s")
 
     _SETTINGS = {"planner": "planner", "time_limit": "time_limit_s", "max_nodes": "max_nodes", "seed": "seed",
+                 "switch_penalty": "switch_penalty",
                  "position_tolerance": "position_tolerance", "angle_tolerance": "angle_tolerance",
                  "use_file_poses": "use_file_poses", "target_stale_s": "target_stale_s",
                  "obstacle_stale_s": "obstacle_stale_s", "start_workspace_tolerance": "start_workspace_tolerance"}

@@ -37,7 +37,11 @@ class PlannerOptions:
     ``time_limit`` wall-clock seconds (counted from the planner's construction), ``max_nodes`` tree
     size cap, ``goal_bias`` probability of sampling the goal, ``seed`` of the planner's random
     generator (``None``: fresh entropy). ``goal_extend_steps``: how many greedy steps a goal-biased
-    extension may take towards the goal.
+    extension may take towards the goal. ``switch_penalty`` (m, CA3P and CA3P-s): a face switch must bring the
+    nearest reachable point this much closer to the sample than staying on the node's face. The paper's metric
+    makes switches free (0); the default 0.01 halves the face switches of a plan (each costs the closed loop a
+    lift, a move and an approach) at the price of paper_scene1 (13 Dec, 30 trials: 9/30 validated against 15/30
+    with 0; see the README's benchmark section).
     """
 
     time_limit: float = 50.0
@@ -45,9 +49,10 @@ class PlannerOptions:
     goal_bias: float = 0.1
     seed: int | None = None
     goal_extend_steps: int = 60
+    switch_penalty: float = 0.01
 
     def __post_init__(self):
-        for name in ("time_limit", "goal_bias"):
+        for name in ("time_limit", "goal_bias", "switch_penalty"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"PlannerOptions.{name} must be a finite number >= 0, got {v!r}")

@@ -5,6 +5,7 @@ ca3p_planner:
     planner: ca3p                   # ca3p | ca3p-s | rrtc
     time_limit: 50.0                # s, wall clock
     max_nodes: 1500
+    switch_penalty: 0.01            # m: CA3P's face-switch penalty in the nearest query (the paper: 0; see README)
     seed: -1                        # -1: a fresh seed per request; else request k uses seed + k - 1
     position_tolerance: 0.0         # m; 0 = the scene's goal.tolerance.position
     angle_tolerance: 0.0            # rad; 0 = the scene's goal.tolerance.angle

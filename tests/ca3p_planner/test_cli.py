@@ -77,8 +77,9 @@ def test_plan_cli_broken_scene_file_names_the_field(tmp_path):
 
 def test_help_documents_options():
     for tool, options in (("ca3p-plan", ["--scene", "--planner", "--seed", "--time-limit", "--max-nodes", "--out",
-                                         "--png", PLAN_FORMAT]),
+                                         "--png", "--tree-png", "--switch-penalty", PLAN_FORMAT]),
                           ("ca3p-bench", ["--scene", "--planner", "--trials", "--seed", "--time-limit", "--jobs",
+                                          "--switch-penalty",
                                           "--out", "results.json", "table.md", "boxplots.png"])):
         r = run(tool, "--help")
         assert r.returncode == 0
@@ -89,10 +90,11 @@ def test_help_documents_options():
 def test_bench_writes_results_table_and_boxplots(tmp_path):
     out = tmp_path / "bench"
     r = run("ca3p-bench", "--scene", "paper_scene4", "--planner", "ca3p", "--trials", "2", "--seed", "0",
-            "--time-limit", "60", "--jobs", "2", "--out", out, cwd=tmp_path)
+            "--time-limit", "60", "--jobs", "2", "--switch-penalty", "0", "--out", out, cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     doc = json.loads((out / "results.json").read_text())
     assert doc["jobs"] == 2 and doc["caps"]["max_nodes"] == 1500 and doc["machine"]["cores"] >= 1
+    assert doc["caps"]["switch_penalty_m"] == 0.0
     assert len(doc["trials"]) == 2
     for rec in doc["trials"]:
         for key in ("scene", "planner", "trial", "seed", "success", "validated", "planning_time_s", "path_length_m",
@@ -102,5 +104,5 @@ def test_bench_writes_results_table_and_boxplots(tmp_path):
         assert rec["success"] == (rec["validated"] is True)
     assert [t["seed"] for t in doc["trials"]] == [0, 1]
     table = (out / "table.md").read_text()
-    assert "| Success ca3p |" in table and "(30/30)" in table and "/2" in table
+    assert "| Success ca3p |" in table and "(30/30)" in table and "/2" in table and "switch penalty 0.0 m" in table
     assert (out / "boxplots.png").read_bytes()[:4] == b"\x89PNG"

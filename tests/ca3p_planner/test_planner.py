@@ -152,3 +152,17 @@ def test_unknown_planner_and_bad_options():
         PlannerOptions(max_nodes=0)
     with pytest.raises(ValueError, match="goal_bias"):
         PlannerOptions(goal_bias=1.5)
+    with pytest.raises(ValueError, match="switch_penalty"):
+        PlannerOptions(switch_penalty=-0.01)
+    with pytest.raises(ValueError, match="switch_penalty"):
+        PlannerOptions(switch_penalty=float("nan"))
+
+
+def test_switch_penalty_is_the_searchs_not_a_constant():
+    """The penalty reaches the search: with it 0 (the paper's free switches) the same seed and node cap grow a
+    different tree than with the default."""
+    scene = load_scene("paper_scene3")
+    a = plan(scene, "ca3p", PlannerOptions(seed=2, max_nodes=150, time_limit=30.0), keep_tree=True)
+    b = plan(scene, "ca3p", PlannerOptions(seed=2, max_nodes=150, time_limit=30.0, switch_penalty=0.0), keep_tree=True)
+    n = min(a.tree.n, b.tree.n)
+    assert not np.array_equal(a.tree.face[:n], b.tree.face[:n])
