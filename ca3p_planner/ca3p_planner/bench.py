@@ -14,7 +14,6 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import argparse  # noqa: E402
 import json  # noqa: E402
-import math  # noqa: E402
 import multiprocessing as mp  # noqa: E402
 import platform  # noqa: E402
 import statistics  # noqa: E402
@@ -156,7 +155,7 @@ def write_table(trials: list[dict], scenes: list[str], planners: list[str], path
 
     lines = ["# Planning benchmark (Table I layout)", "",
              f"Caps: {caps['time_limit_s']} s wall clock, {caps['max_nodes']} nodes; CA3P switch penalty "
-             f"{caps.get('switch_penalty_m', 0.01)} m; success = validated plan. "
+             f"{caps.get('switch_penalty_m', PlannerOptions.switch_penalty)} m; success = validated plan. "
              "Ours first, the paper's Table I in brackets (i7-12700). Time: mean±std (median), s; length: m.", "",
              head.rstrip("\n")]
     for what, label in (("success", "Success"), ("planned", "Plans found (before validation)"),
@@ -238,8 +237,10 @@ def main(argv=None) -> int:
     if args.trials < 1 or args.jobs < 1 or args.max_nodes < 1 or not args.time_limit > 0:
         print("ca3p-bench: --trials, --jobs, --max-nodes and --time-limit must be positive", file=sys.stderr)
         return 2
-    if not args.switch_penalty >= 0 or not math.isfinite(args.switch_penalty):
-        print(f"ca3p-bench: --switch-penalty must be a finite number >= 0, got {args.switch_penalty}", file=sys.stderr)
+    try:
+        PlannerOptions(time_limit=args.time_limit, max_nodes=args.max_nodes, switch_penalty=args.switch_penalty)
+    except ValueError as exc:
+        print(f"ca3p-bench: {exc}", file=sys.stderr)
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     tasks = [{"scene": s, "planner": p, "trial": i, "seed": args.seed + i, "time_limit": args.time_limit,

@@ -57,8 +57,9 @@ class PlannerNode(Node):
         p("planner", "ca3p", ParameterDescriptor(description=f"planner variant: {', '.join(PLANNERS)}"))
         p("time_limit", 50.0, _float(0.1, 3600.0, "planning time limit, wall-clock seconds"))
         p("max_nodes", 1500, _int(10, 1_000_000, "tree node cap per plan"))
-        p("switch_penalty", 0.01, _float(0.0, 1.0, "CA3P: a face switch must bring the nearest reachable point this "
-                                                   "much closer to the sample than staying, m (the paper: 0)"))
+        p("switch_penalty", ServiceSettings.switch_penalty,
+          _float(0.0, 1.0, "CA3P: a face switch must bring the nearest reachable point this much closer to the "
+                           "sample than staying, m (the paper: 0)"))
         p("seed", -1, _int(-1, 2**31 - 1, "random seed of the planner (request k uses seed + k - 1); "
                                           "-1 = a fresh seed per request"))
         p("position_tolerance", 0.0, _float(0.0, 1.0, "default goal position tolerance, m (0 = the scene's); "
