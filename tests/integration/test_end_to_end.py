@@ -1,9 +1,11 @@
 """End to end: ``ca3p-bringup`` retrieves the target on a paper scene with perception in the loop, records
 the run, and perception run again on the recording's replay reproduces the recorded scene states.
 
-Record (13 Dec 2026, this 2-core machine): with ``stale_time`` 3 s (commit 9f81aad) 4 of 4 runs passed
-(81-96 s wall, 39-41 sim s to the goal, no replan); with the old 1 s it passed 4 of 5 (the rod hides the
-target's marker while it pushes a face on the camera's side, 1.5-3.4 s in one push of this plan).
+Record (13 Dec 2026, this 2-core machine): since ``stale_time`` became 3 s (commit 9f81aad), 9 of 10 runs passed
+(76-96 s wall, 38.5-41 sim s to the goal, no replan); the failure (a tracking error carried the target 22 mm out
+of the workspace, and the planner refused that start) led to ``start_workspace_tolerance`` 5 cm (61c446e), and
+all 5 runs since passed. With the old 1 s it passed 4 of 5 (the rod hides the target's marker while it pushes
+a face on the camera's side, 1.5-3.4 s in one push of this plan).
 
 One bringup run (sim, perception, planner, controller and the recorder, each its own process) on
 :data:`SCENE` with seed :data:`SEED`, the camera at :data:`CAMERA_RATE` Hz of sim time and real-time
