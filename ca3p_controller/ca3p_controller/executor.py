@@ -88,7 +88,7 @@ class ExecutorConfig:
     contact_loss_time: float = 0.3  #: s
     max_obstacle_deviation: float = 0.03  #: m
     #: s without a camera frame while pushing: the model carries the estimate this long (the rod hides the
-    #: target's marker while it pushes a face on the camera's side, in the sim for 2-3 s at a time), then the
+    #: target's marker while it pushes a face on the camera's side, in the sim for 1.5-3.4 s at a time), then the
     #: push fails with ``stale_perception``
     stale_time: float = 3.0
     settle_time: float = 3.0  #: s after a segment's nominal end tracking its end state (MPC) at most
