@@ -338,7 +338,8 @@ class FamilyMPC:
         u[r + 1] = -(ft - mu * fn)
         u[r + 2] = -(-ft - mu * fn)
         l[r + 3], u[r + 3] = -cfg.slide_rate_max - sr, cfg.slide_rate_max - sr
-        self._nominal_mode_rows(l, u, nominal_modes, ul)  # later steps: the nominal's mode
+        steps = np.arange(1, n)
+        self._mode_rows(l, u, steps, nominal_modes[1:n], ul[steps])  # later steps: the nominal's mode
         lim = float(self.body.offset_limit(face))
         rs = self._r_s + np.arange(n)
         # a contact already beyond the limit (measured) may stay where it is, not further out
@@ -350,42 +351,27 @@ class FamilyMPC:
             l[rk + 1] = -(sr + cfg.slide_ratio * fn)
         return l, u
 
-    def _nominal_mode_rows(self, l, u, modes, ul):
-        """:meth:`_mode_rows` of steps 1..N-1 for the nominal's ``modes``, vectorised."""
-        cfg, mu, n = self.cfg, self.body.mu, self.N
-        m = np.asarray(modes[1:n])
+    def _mode_rows(self, l, u, ks, modes, uks):
+        """Bounds of steps ``ks`` (an index or an array of distinct ones) for contact ``modes`` (one per step, or
+        one for all), as deviations from the linearisation inputs ``uks`` ((3,) or (len(ks), 3)), vectorised."""
+        cfg, mu = self.cfg, self.body.mu
+        k = np.atleast_1d(np.asarray(ks, int))
+        m = np.broadcast_to(np.asarray(modes), k.shape)
         bad = ~np.isin(m, MODES)
         if np.any(bad):
             raise ValueError(f"unknown contact mode {m[bad][0]!r}")
-        k = np.arange(1, n)
-        fn, ft, sr = ul[1:, 0], ul[1:, 1], ul[1:, 2]
+        uk = np.asarray(uks, float).reshape(len(k), 3)
+        fn, ft, sr = uk[:, 0], uk[:, 1], uk[:, 2]
         r = self._r_in + 4 * k
         st, dn, up = m == "stick", m == "slide_down", m == "slide_up"
         l[r[st] + 3] = u[r[st] + 3] = -sr[st]
-        sl = ~st
+        sl = ~st  # sliding needs a force on the cone edge, not a force-free glide
         l[r[sl]] = np.maximum(l[r[sl]], cfg.f_min - fn[sl])
+        # slide_down: slide_rate >= 0 with f_t = +mu f_n; slide_up: slide_rate <= 0 with f_t = -mu f_n
         l[r[dn] + 1] = u[r[dn] + 1] = -(ft[dn] - mu * fn[dn])
         l[r[dn] + 3], u[r[dn] + 3] = -sr[dn], cfg.slide_rate_max - sr[dn]
         l[r[up] + 2] = u[r[up] + 2] = -(-ft[up] - mu * fn[up])
         l[r[up] + 3], u[r[up] + 3] = -cfg.slide_rate_max - sr[up], -sr[up]
-
-    def _mode_rows(self, l, u, k, mode, uk):
-        """Bounds of step ``k`` for a contact ``mode`` (deviations from the linearisation input ``uk``)."""
-        cfg, mu = self.cfg, self.body.mu
-        fn, ft, sr = uk
-        r = self._r_in + 4 * k
-        if mode == "stick":
-            l[r + 3] = u[r + 3] = -sr
-            return
-        l[r] = max(l[r], cfg.f_min - fn)  # sliding needs a force on the cone edge, not a force-free glide
-        if mode == "slide_down":  # slide_rate >= 0 with f_t = +mu f_n
-            l[r + 1] = u[r + 1] = -(ft - mu * fn)
-            l[r + 3], u[r + 3] = -sr, cfg.slide_rate_max - sr
-        elif mode == "slide_up":  # slide_rate <= 0 with f_t = -mu f_n
-            l[r + 2] = u[r + 2] = -(-ft - mu * fn)
-            l[r + 3], u[r + 3] = -cfg.slide_rate_max - sr, -sr
-        else:
-            raise ValueError(f"unknown contact mode {mode!r}")
 
     def _linearisation_point(self, x0, xs, us, face: int):
         """``(xl, ul)``: the previous prediction shifted by one step and started at ``x0``, or the nominal."""
@@ -438,8 +424,8 @@ class FamilyMPC:
                 statuses[mode] = "skipped"
                 continue
             lm, um = l.copy(), u.copy()
-            for k in ks if mode != "stick" else (0,):
-                self._mode_rows(lm, um, k, mode, ul[k])
+            steps = np.asarray(ks if mode != "stick" else (0,))
+            self._mode_rows(lm, um, steps, mode, ul[steps])
             prob = self.problems[mode]
             prob.update(q=q, l=lm, u=um, Ax=ax)
             if cfg.shift_warm_start and mode in self._last:

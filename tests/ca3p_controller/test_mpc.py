@@ -194,7 +194,7 @@ def test_closed_loop_on_the_model_converges_with_either_linearisation(about):
     assert np.hypot(err[0], err[1]) < 2e-3 and abs(err[2]) < np.radians(1.0), err
 
 
-def test_vectorised_nominal_mode_rows_match_the_per_step_rows():
+def test_mode_rows_of_all_steps_at_once_match_the_per_step_rows():
     body = _box()
     mpc = FamilyMPC(body, MPCConfig())
     rng = np.random.default_rng(11)
@@ -205,10 +205,10 @@ def test_vectorised_nominal_mode_rows_match_the_per_step_rows():
         l0, u0 = mpc._bounds_template()
         l0[:] = rng.uniform(-1, 0, mpc.m)
         l1, u1, l2, u2 = l0.copy(), u0.copy(), l0.copy(), u0.copy()
-        mpc._nominal_mode_rows(l1, u1, modes, ul)
+        mpc._mode_rows(l1, u1, np.arange(1, n), modes[1:], ul[1:])
         for k in range(1, n):
             mpc._mode_rows(l2, u2, k, modes[k], ul[k])
         np.testing.assert_array_equal(l1, l2)
         np.testing.assert_array_equal(u1, u2)
     with pytest.raises(ValueError):
-        mpc._nominal_mode_rows(l1, u1, ["stick"] + ["glide"] * (n - 1), ul)
+        mpc._mode_rows(l1, u1, np.arange(1, n), ["glide"] * (n - 1), ul[1:])
