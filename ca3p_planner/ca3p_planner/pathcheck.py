@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from ca3p_msgs_py.scene import FIXED, Scene
 
-from .collision import disc_polygon_distance, pad_polygons, sat_penetration, transform_many
+from .collision import disc_polygon_distance, pad_polygons, sat_depth, transform_many
 from .mechanics import ROD_RADIUS, PushedBody
 
 #: Intermediate configurations checked per step (as the validator does).
@@ -30,6 +30,7 @@ class PathChecker:
         self.target_vertices = np.asarray(scene.target.shape.vertices, float)
         fixed = [b.polygon() for b in scene.obstacles if b.kind == FIXED]
         self.fixed = pad_polygons(fixed) if fixed else np.zeros((0, 3, 2))
+        self.fixed_poses = np.array([b.pose for b in scene.obstacles if b.kind == FIXED], float).reshape(-1, 3)
         obstacles = scene.obstacles
         self.vertices = pad_polygons([b.shape.vertices for b in obstacles]) if obstacles else np.zeros((0, 3, 2))
         self.x, self.y = scene.workspace_x, scene.workspace_y
@@ -41,6 +42,7 @@ class PathChecker:
         # bounding radii about the body frame origins (m), for a broad phase
         self.target_radius = float(np.max(np.hypot(*self.target_vertices.T)))
         self.radii = np.array([np.max(np.hypot(*np.asarray(b.shape.vertices, float).T)) for b in obstacles])
+        self.fixed_radii = self.radii[self.is_fixed]
 
     def sweep_ok(self, pose0, pose1, obstacles0, obstacles1, face: int, s0: float, s1: float,
                  samples: int = SWEEP_SAMPLES) -> bool:
@@ -69,14 +71,14 @@ class PathChecker:
             return True  # broad phase: nothing within reach of the target and the rod
         poly = transform_many(self.target_vertices, poses)  # (S, K, 2)
         opoly = transform_many(self.vertices, obs)  # (S, M, K, 2)
-        depth, _ = sat_penetration(poly[:, None], opoly)  # (S, M)
+        depth = sat_depth(poly[:, None], opoly)  # (S, M)
         if np.any(depth[:, self.is_fixed] > FIXED_TOLERANCE) or np.any(depth[:, ~self.is_fixed] > OVERLAP_TOLERANCE):
             return False
         if np.any(disc_polygon_distance(rods[:, None, :], ROD_RADIUS, opoly) < -FIXED_TOLERANCE):
             return False
         i, j = self.pairs
         if len(i):
-            dd, _ = sat_penetration(opoly[:, i], opoly[:, j])
+            dd = sat_depth(opoly[:, i], opoly[:, j])
             if np.any(dd > OVERLAP_TOLERANCE):
                 return False
         return True
@@ -94,9 +96,8 @@ class PathChecker:
         ok &= ((rods[:, 0] >= self.x[0] + ROD_RADIUS) & (rods[:, 0] <= self.x[1] - ROD_RADIUS)
                & (rods[:, 1] >= self.y[0] + ROD_RADIUS) & (rods[:, 1] <= self.y[1] - ROD_RADIUS))
         if fixed and len(self.fixed):
-            depth, _ = sat_penetration(poly[:, None], self.fixed[None])
-            ok &= (depth <= 1e-4).all(-1)
-            ok &= (disc_polygon_distance(rods[:, None, :], ROD_RADIUS, self.fixed[None]) >= -1e-4).all(-1)
+            ok &= self._clear_of(poses, poly, rods, self.fixed, self.fixed_poses, self.fixed_radii,
+                                 max_depth=FIXED_TOLERANCE, min_rod_gap=-FIXED_TOLERANCE)
         return ok.reshape(shape)
 
     def clear(self, poses, face: int, obstacle_poses=None, gap: float = 0.0) -> bool:
@@ -114,11 +115,28 @@ class PathChecker:
               & (poly[..., 1] >= self.y[0] - 1e-9) & (poly[..., 1] <= self.y[1] + 1e-9)).all(-1)
         ok &= ((rod[:, 0] >= self.x[0] + ROD_RADIUS - 1e-9) & (rod[:, 0] <= self.x[1] - ROD_RADIUS + 1e-9)
                & (rod[:, 1] >= self.y[0] + ROD_RADIUS - 1e-9) & (rod[:, 1] <= self.y[1] - ROD_RADIUS + 1e-9))
-        obstacles = self.fixed
+        obstacles, centres, radii = self.fixed, self.fixed_poses, self.fixed_radii
         if obstacle_poses is not None:
-            obstacles = transform_many(self.vertices, np.asarray(obstacle_poses, float).reshape(-1, 3))
+            centres, radii = np.asarray(obstacle_poses, float).reshape(-1, 3), self.radii
+            obstacles = transform_many(self.vertices, centres)
         if len(obstacles):
-            depth, _ = sat_penetration(poly[:, None], obstacles[None])  # (N, M)
-            ok &= (depth <= -gap).all(-1)
-            ok &= (disc_polygon_distance(rod[:, None, :], ROD_RADIUS, obstacles[None]) > 0.0).all(-1)
+            ok &= self._clear_of(poses, poly, rod, obstacles, centres, radii, max_depth=-gap, min_rod_gap=0.0,
+                                 strict_rod=True)
+        return ok
+
+    def _clear_of(self, poses, poly, rods, obstacles, obstacle_poses, radii, max_depth: float, min_rod_gap: float,
+                  strict_rod: bool = False) -> np.ndarray:
+        """Per target pose ``(N, 3)`` (footprint ``poly (N, K, 2)``, rod axis ``rods (N, 2)``): the SAT depth
+        against every obstacle polygon ``(M, K2, 2)`` is at most ``max_depth`` (m) and the rod disc's signed
+        distance at least ``min_rod_gap`` (m; more than it with ``strict_rod``). Only pairs whose bounding
+        circles (about the body-frame origins) come close are tested exactly. Boolean ``(N,)``."""
+        reach = self.target_radius + 2.0 * ROD_RADIUS + max(0.0, -max_depth, min_rod_gap) + 1e-6
+        d = np.hypot(poses[:, None, 0] - obstacle_poses[None, :, 0], poses[:, None, 1] - obstacle_poses[None, :, 1])
+        i, j = np.nonzero(d <= reach + radii[None, :])
+        ok = np.ones(len(poses), bool)
+        if len(i):
+            rod_gap = disc_polygon_distance(rods[i], ROD_RADIUS, obstacles[j])
+            bad = (sat_depth(poly[i], obstacles[j]) > max_depth) | (rod_gap <= min_rod_gap if strict_rod
+                                                                   else rod_gap < min_rod_gap)
+            ok[i[bad]] = False
         return ok
