@@ -8,8 +8,10 @@ scene 4 cannot be left at all (a 19 mm gap ahead, a 0.138 m turning radius, the 
 edge). Every step of an edge goes through the interaction model and the edge is rejected
 on any contact with ANY obstacle (the baseline never pushes): the target must keep a gap of
 ``CONTACT_GAP`` to every obstacle, the rod must fit, and the workspace bounds hold. Nearest vertex by
-Dubins length over its faces (vectorised over the tree); edges are cut at ``MAX_EDGE`` of arc length; goal bias as
-CA3P's; the node cap counts the RRT's vertices (edge ends), the time limit counts wall clock.
+Dubins length over its faces (vectorised over the tree); edges are cut at ``MAX_EDGE`` of arc length, except
+towards a goal sample (goal bias as CA3P's): that edge follows the whole Dubins path to the goal or is dropped
+(RRT's connect to the goal; it halves the median planning time on paper_scene2-3 over 10 seeds against cutting
+it like the others). The node cap counts the RRT's vertices (edge ends), the time limit counts wall clock.
 """
 
 from __future__ import annotations
@@ -175,15 +177,16 @@ class RRTc:
         return None
 
     def solve(self) -> SearchResult:
-        """Grow the RRT until a vertex lies in the goal tolerance, the vertex cap or the time limit."""
+        """Grow the RRT until a vertex lies in the goal tolerance, the vertex cap or the time limit; a goal
+        sample tries the whole path to the goal."""
         reason = "max_nodes"
         while len(self.vertices) < self.options.max_nodes and not self.tree.full:
             if self.time_up():
                 reason = "time_limit"
                 break
-            q, _ = self.sample()
+            q, is_goal = self.sample()
             self.counts["samples"] += 1
-            new = self.extend(self.nearest(q), q, to_goal=False)
+            new = self.extend(self.nearest(q), q, to_goal=is_goal)
             if new is not None and self.problem.goal_reached(self.tree.pose[new]):
                 return self._result(new, "goal")
         return self._result(None, reason)
