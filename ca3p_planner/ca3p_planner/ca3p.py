@@ -58,6 +58,12 @@ GOAL_CANDIDATES = 12
 CLEAR_GAP = 0.003
 #: Nodes this close (m, rad) to a goal-extension start are not tried again on the same face.
 TRIED_RADIUS, TRIED_ANGLE = 0.015, 0.15
+#: Probability of a sample drawn around the goal (normal, standard deviations NEAR_GOAL_SIGMA in m, m, rad).
+#: The goal tolerance is small (5 mm, 0.05 rad in the paper's scenes): a node that ends a few mm or degrees off,
+#: often against a pushed obstacle where it may not switch faces, needs short pushes from its neighbourhood.
+#: 20 seeds (13 Dec): paper_scene1 6/20 -> 13/20 validated, scene4 median 1.4 -> 0.7 s, scene0 19/20 -> 20/20.
+NEAR_GOAL_BIAS = 0.2
+NEAR_GOAL_SIGMA = np.array([0.01, 0.01, 0.1])
 
 
 @dataclass
@@ -104,9 +110,12 @@ class CA3P:
 
     # -- Algorithm 1 steps -------------------------------------------------------------------------
     def sample(self) -> tuple[np.ndarray, bool]:
-        """Line 3: a uniform sample of ``(x, y, theta)`` in the workspace, or the goal (goal bias)."""
+        """Line 3: a uniform sample of ``(x, y, theta)`` in the workspace, or the goal (goal bias), or (with
+        probability NEAR_GOAL_BIAS of the rest) a random sample near the goal. Returns ``(q, is_goal)``."""
         if self.rng.random() < self.options.goal_bias:
             return self.goal.copy(), True
+        if self.rng.random() < NEAR_GOAL_BIAS:
+            return self.goal + self.rng.normal(0.0, NEAR_GOAL_SIGMA), False
         return self.rng.uniform(self.sample_low, self.sample_high), False
 
     def nearest_reachable(self, q) -> tuple[int, int, int, float, float]:

@@ -166,3 +166,25 @@ def test_switch_penalty_is_the_searchs_not_a_constant():
     b = plan(scene, "ca3p", PlannerOptions(seed=2, max_nodes=150, time_limit=30.0, switch_penalty=0.0), keep_tree=True)
     n = min(a.tree.n, b.tree.n)
     assert not np.array_equal(a.tree.face[:n], b.tree.face[:n])
+
+
+def test_sampling_mixes_the_goal_the_goal_neighbourhood_and_the_workspace():
+    """Over many draws: the goal itself at the goal bias, NEAR_GOAL_BIAS of the rest around the goal (within
+    a few NEAR_GOAL_SIGMA), and the remainder spread over the workspace."""
+    from ca3p_planner import ca3p
+    from ca3p_planner.problem import make_problem
+
+    search = ca3p.CA3P(make_problem(load_scene("paper_scene1")), PlannerOptions(seed=5))
+    draws = [search.sample() for _ in range(4000)]
+    goal = np.asarray(search.goal)
+    is_goal = np.array([g for _, g in draws])
+    q = np.array([s for s, _ in draws])
+    at_goal = np.all(q == goal, axis=1)
+    assert np.array_equal(is_goal, at_goal)
+    near = ~at_goal & np.all(np.abs(q - goal) < 5 * ca3p.NEAR_GOAL_SIGMA, axis=1)
+    assert abs(at_goal.mean() - 0.1) < 0.02
+    # uniform samples fall near the goal only rarely (a 0.1 x 0.1 m x 1 rad box of 0.5 x 0.5 m x 2 pi)
+    expected = 0.9 * (ca3p.NEAR_GOAL_BIAS + (1 - ca3p.NEAR_GOAL_BIAS) * 0.04 * 0.16)
+    assert abs(near.mean() - expected) < 0.03
+    far = q[~at_goal & ~near]
+    assert far[:, 0].min() < 0.05 and far[:, 0].max() > 0.45 and far[:, 1].min() < 0.05
