@@ -10,8 +10,9 @@ on any contact with ANY obstacle (the baseline never pushes): the target must ke
 ``CONTACT_GAP`` to every obstacle, the rod must fit, and the workspace bounds hold. Nearest vertex by
 Dubins length over its faces (vectorised over the tree); edges are cut at ``MAX_EDGE`` of arc length, except
 towards a goal sample (goal bias as CA3P's): that edge follows the whole Dubins path to the goal or is dropped
-(RRT's connect to the goal; it halves the median planning time on paper_scene2-3 over 10 seeds against cutting
-it like the others). The node cap counts the RRT's vertices (edge ends), the time limit counts wall clock.
+(RRT's connect to the goal), tried from the ``GOAL_CANDIDATES`` nearest vertices that have not tried it before.
+With the nearest vertex only, the same vertex failed every goal sample: paper_scene2 seed 5 covered the goal
+region with 1500 vertices and never arrived (29/30; 30/30 on scenes 2-4 with the candidates). The node cap counts the RRT's vertices (edge ends), the time limit counts wall clock.
 """
 
 from __future__ import annotations
@@ -37,6 +38,8 @@ STRAIGHT_PREFIXES = (0, 1, 2, 4)
 MIN_KEEP = 2
 #: Gap the target keeps to every obstacle (m): the interaction model's contact distance.
 CONTACT_GAP = 0.002
+#: A goal sample tries the whole path to the goal from at most this many untried vertices, nearest first.
+GOAL_CANDIDATES = 3
 
 
 class RRTc:
@@ -56,6 +59,7 @@ class RRTc:
         steps_per_edge = int(np.ceil(MAX_EDGE / (F_MAX * STEP_TIME))) + 8
         self.tree = Tree(options.max_nodes * steps_per_edge, len(self.obstacles), self.body.n_faces, 0)
         self.vertices: list[int] = []
+        self.goal_tried: set[int] = set()  # vertices whose path to the goal failed
         self.goal = np.asarray(problem.goal, float)
         ws = scene.workspace_x, scene.workspace_y
         self.low = np.array([ws[0][0], ws[1][0], -np.pi])
@@ -79,12 +83,25 @@ class RRTc:
             return self.goal.copy(), True
         return self.rng.uniform(self.low, self.high), False
 
-    def nearest(self, q) -> int:
-        """The vertex with the shortest Dubins path (flat output, best face) to ``q``."""
+    def nearest(self, q, k: int = 1) -> list[int]:
+        """The ``k`` vertices with the shortest Dubins paths (flat output, best face) to ``q``, nearest first."""
         idx = np.asarray(self.vertices)
         faces = np.arange(self.body.n_faces)
-        lengths = self.steer.length(self.tree.pose[idx][:, None, :], faces[None, :], q)
-        return int(idx[int(np.argmin(lengths.min(axis=1)))])
+        lengths = self.steer.length(self.tree.pose[idx][:, None, :], faces[None, :], q).min(axis=1)
+        order = np.argsort(lengths, kind="stable")[:k] if k > 1 else [int(np.argmin(lengths))]
+        return [int(idx[i]) for i in order]
+
+    def connect_goal(self) -> int | None:
+        """Goal sample: the whole Dubins path to the goal from the nearest vertices not tried before (at most
+        GOAL_CANDIDATES of them); the first one that arrives gives the goal vertex."""
+        candidates = [v for v in self.nearest(self.goal, len(self.goal_tried) + GOAL_CANDIDATES)
+                      if v not in self.goal_tried][:GOAL_CANDIDATES]
+        for near in candidates:
+            self.goal_tried.add(near)
+            new = self.extend(near, self.goal, to_goal=True)
+            if new is not None or self.time_up():
+                return new
+        return None
 
     def edge_faces(self, node: int, q) -> list[int]:
         """Faces an edge from ``node`` may push on, shortest Dubins path first (at most two)."""
@@ -186,7 +203,7 @@ class RRTc:
                 break
             q, is_goal = self.sample()
             self.counts["samples"] += 1
-            new = self.extend(self.nearest(q), q, to_goal=is_goal)
+            new = self.connect_goal() if is_goal else self.extend(self.nearest(q)[0], q, to_goal=False)
             if new is not None and self.problem.goal_reached(self.tree.pose[new]):
                 return self._result(new, "goal")
         return self._result(None, reason)
