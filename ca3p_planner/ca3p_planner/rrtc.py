@@ -12,7 +12,8 @@ Dubins length over its faces (vectorised over the tree); edges are cut at ``MAX_
 towards a goal sample (goal bias as CA3P's): that edge follows the whole Dubins path to the goal or is dropped
 (RRT's connect to the goal), tried from the ``GOAL_CANDIDATES`` nearest vertices that have not tried it before.
 With the nearest vertex only, the same vertex failed every goal sample: paper_scene2 seed 5 covered the goal
-region with 1500 vertices and never arrived (29/30; 30/30 on scenes 2-4 with the candidates). The node cap counts the RRT's vertices (edge ends), the time limit counts wall clock.
+region with 1500 vertices and never arrived (29/30; 30/30 on scenes 2-4 with the candidates). The node cap
+counts the RRT's vertices (edge ends), the time limit counts wall clock.
 """
 
 from __future__ import annotations

@@ -95,3 +95,20 @@ def test_rrtc_never_moves_an_obstacle_scene2():
             assert st.obstacles == first
     # whatever the outcome, the search never accepted a step with a contact
     assert result.stats["steps_simulated"] > 0
+
+
+def test_rrtc_goal_samples_try_other_vertices_than_the_nearest():
+    """paper_scene2 seed 5: the nearest vertex's path to the goal leaves the workspace, so trying only the
+    nearest vertex at every goal sample filled the goal region with 1500 vertices and never arrived. With
+    the untried nearest vertices it arrives, the plan validates, and each failed vertex is tried once."""
+    from ca3p_planner.problem import make_problem
+    from ca3p_planner.rrtc import GOAL_CANDIDATES, RRTc
+
+    scene = load_scene("paper_scene2")
+    search = RRTc(make_problem(scene), PlannerOptions(seed=5, time_limit=40.0, max_nodes=600))
+    result = search.solve()
+    assert result.reason == "goal"
+    assert 0 < len(search.goal_tried) <= GOAL_CANDIDATES * search.counts["samples"]
+    assert len(search.goal_tried) > 1  # more than the nearest vertex was tried
+    report = validate_plan(plan(scene, "rrtc", PlannerOptions(seed=5, time_limit=40.0, max_nodes=600)).plan, scene)
+    assert report.ok, report.summary()
