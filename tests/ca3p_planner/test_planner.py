@@ -171,8 +171,9 @@ def test_switch_penalty_is_the_searchs_not_a_constant():
 def test_sampling_mixes_the_goal_the_goal_neighbourhood_and_the_workspace():
     """Over many draws: the goal itself at the goal bias, NEAR_GOAL_BIAS of the rest around the goal (within
     a few NEAR_GOAL_SIGMA), and the remainder spread over the workspace."""
-    from ca3p_planner import ca3p
     from ca3p_planner.problem import make_problem
+
+    from ca3p_planner import ca3p
 
     search = ca3p.CA3P(make_problem(load_scene("paper_scene1")), PlannerOptions(seed=5))
     draws = [search.sample() for _ in range(4000)]
