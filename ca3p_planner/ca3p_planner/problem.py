@@ -39,9 +39,9 @@ class PlannerOptions:
     generator (``None``: fresh entropy). ``goal_extend_steps``: how many greedy steps a goal-biased
     extension may take towards the goal. ``switch_penalty`` (m, CA3P and CA3P-s): a face switch must bring the
     nearest reachable point this much closer to the sample than staying on the node's face. The paper's metric
-    makes switches free (0); the default 0.01 halves the face switches of a plan (each costs the closed loop a
-    lift, a move and an approach) at the price of paper_scene1 (13 Dec, 30 trials: 9/30 validated against 15/30
-    with 0; see the README's benchmark section).
+    makes switches free (0); the default 0.01 about halves the face switches of a plan (each costs the closed loop
+    a lift, a move and an approach). ca3p-bench on paper_scene1, 30 trials (14 Dec): 20/30 validated, 5.4 switches
+    and 0.73 m per plan with 0.01; 22/30, 9.1 switches and 0.80 m with 0 (see the README's benchmark section).
     """
 
     time_limit: float = 50.0
