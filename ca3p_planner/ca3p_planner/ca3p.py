@@ -71,7 +71,7 @@ class SearchResult:
     """Outcome of a search: the goal node (None on failure), why it stopped, statistics."""
 
     goal_node: int | None
-    reason: str  # "goal", "max_nodes" or "time_limit"
+    reason: str  # "goal", "max_nodes", "time_limit" or "exhausted" (the tree cannot grow)
     stats: dict = field(default_factory=dict)
 
 
@@ -196,7 +196,7 @@ class CA3P:
         t = self.tree
         self.counts["goal_extensions"] += 1
         n = t.n
-        allowed = self._steerable(slice(0, n)) & ~self.goal_tried[:n]
+        allowed = self._goal_starts()
         if not allowed.any():
             return None
         faces = np.arange(self.body.n_faces)
@@ -218,6 +218,15 @@ class CA3P:
             if self.checker.clear(self.steer.sample_poses(t.pose[node], face, self.goal), face):
                 return self.follow_dubins(node, face)
         return None
+
+    def _goal_starts(self) -> np.ndarray:
+        """(node, face) pairs a goal-directed extension may still start from: ``(n, F)`` booleans."""
+        n = self.tree.n
+        return self._steerable(slice(0, n)) & ~self.goal_tried[:n]
+
+    def goal_extension_possible(self) -> bool:
+        """False when every (node, face) pair has tried its goal-directed extension."""
+        return bool(self._goal_starts().any())
 
     def try_clear_goal(self, node: int) -> int | None:
         """From a new node: when a Dubins path to the goal clears every obstacle, follow it."""
@@ -296,7 +305,10 @@ class CA3P:
         return time.perf_counter() - self.t0 > self.options.time_limit
 
     def solve(self) -> SearchResult:
-        """Run Algorithm 1 until the goal is reached, the node cap or the time limit."""
+        """Run Algorithm 1 until the goal is reached, the node cap or the time limit, or until the tree cannot grow
+        ("exhausted": every ray of every node was rejected and every goal-directed extension tried; the search
+        would otherwise draw samples until the time limit, e.g. from a start pinned against a pushed box at the
+        workspace edge)."""
         t = self.tree
         goal_node = 0 if self.goal_reached(0) else None
         while goal_node is None and not t.full:
@@ -308,6 +320,8 @@ class CA3P:
                 goal_node = self.goal_directed_extension()
                 continue
             near = self.nearest_reachable(q)
+            if not np.isfinite(near[4]) and not self.goal_extension_possible():
+                return self._result(None, "exhausted")
             n_before = t.n
             for _ in range(EXTEND_STEPS):
                 if near[3] < MIN_ALPHA or t.full:

@@ -211,8 +211,13 @@ class PlanningService:
                                      seed=request_seed(s.seed, request_id))
             result = self._submit(scene, s.planner, options, start, goal, tol)
             if result.plan is None:
-                why = (f"no plan within the time limit of {s.time_limit_s} s" if result.code is PlanCode.TIMEOUT
-                       else f"no plan within the node cap of {s.max_nodes} nodes")
+                if result.code is PlanCode.TIMEOUT:
+                    why = f"no plan within the time limit of {s.time_limit_s} s"
+                elif result.stats.get("stop_reason") == "exhausted":
+                    why = (f"no plan: the search tree cannot grow from the start (every push from its "
+                           f"{result.stats.get('nodes')} nodes rejected)")
+                else:
+                    why = f"no plan within the node cap of {s.max_nodes} nodes"
                 return PlanOutcome(result.code, why, request_id, goal, result, scene)
             message = f"plan with {len(result.plan.steps)} steps{note}"
             return PlanOutcome(PlanCode.OK, message, request_id, goal, result, scene)

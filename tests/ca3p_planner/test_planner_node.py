@@ -355,3 +355,33 @@ def test_ctrl_c_while_a_plan_is_being_computed_ends_the_node_cleanly(ros, tmp_pa
             client.close()
         for noise in ("Traceback", "never retrieved", "leaked", "Exception ignored", "Destroyable"):
             assert noise not in planner.log_text(), group.logs()
+
+
+def test_a_search_that_cannot_grow_says_so_at_once_instead_of_waiting_for_the_time_limit():
+    """Seen in the closed loop on paper_scene0 (sweep, seed 0): the plan pushed box_2 ahead to beyond the
+    workspace edge and the last segment left the target 11 mm past the goal, pinned under box_2: the rod fits
+    on no face that moves it, and every push from the root is rejected. Two /plan requests then drew samples for
+    their whole 50 s. Now such a search ends at once with NO_PATH ("exhausted"), the service says why, and the
+    controller's next request (a new seed) can find one of the few pushes that work."""
+    from ca3p_msgs_py.errors import PlanCode
+    from ca3p_planner.planner import plan
+    from ca3p_planner.problem import PlannerOptions
+    from ca3p_planner.service import PlanningService, ServiceSettings, grown_workspace
+
+    scene = load_scene("paper_scene0")
+    poses = {"target": (0.24050, 0.46099, 1.58513), "box_1": (0.10000, 0.25000, 1.88514),
+             "box_2": (0.22538, 0.53077, 1.58514), "box_3": (0.40000, 0.25000, 1.88494)}
+    grown = grown_workspace(scene.with_poses(poses), poses["target"], ServiceSettings().start_workspace_tolerance)
+    stuck = plan(grown, "ca3p", PlannerOptions(seed=1, time_limit=20.0))
+    assert stuck.plan is None and stuck.code is PlanCode.NO_PATH
+    assert stuck.stats["stop_reason"] == "exhausted" and stuck.stats["planning_time_s"] < 5.0
+    assert stuck.stats["nodes"] < 10
+    found = plan(grown, "ca3p", PlannerOptions(seed=0, time_limit=20.0))
+    assert found.plan is not None, found.stats
+    service = PlanningService(scene, ServiceSettings(seed=1, time_limit_s=20.0))
+    try:
+        service.update(poses, {name: 0.0 for name in poses})
+        out = service.handle(service.next_request_id(), None, tuple(scene.goal.pose), 0.0, 0.0)
+    finally:
+        service.close()
+    assert out.code is PlanCode.NO_PATH and "cannot grow" in out.message
