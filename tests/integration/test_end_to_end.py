@@ -10,8 +10,8 @@ a face on the camera's side, 1.5-3.4 s in one push of this plan).
 14 Dec: with the planner's near-goal sampling the plan is shorter (no face switch; it pushes box_2 ahead past the
 workspace edge) and the last segment ends 4.5-8.6 mm from the goal (10 mm tolerance), under box_2. Replans from
 there drew samples for 50 s with the tree stuck at its root (one fresh-clone run passed at its third request, a
-sweep run timed out); since a search that cannot grow ends at once (0b8f304), 4 of 4 runs passed (3 alone, 1 in a
-fresh-clone ``make test``): 17.8-30.3 sim s to the goal, one replan each, 54-64 s wall alone.
+sweep run timed out); since a search that cannot grow ends at once (0b8f304), 6 of 6 runs passed (5 alone, 1 in a
+fresh-clone ``make test``): 17.8-30.3 sim s to the goal, one replan each, 52-64 s wall alone, 2.7-8.3 mm off.
 
 One bringup run (sim, perception, planner, controller and the recorder, each its own process) on
 :data:`SCENE` with seed :data:`SEED`, the camera at :data:`CAMERA_RATE` Hz of sim time and real-time
