@@ -224,10 +224,6 @@ class CA3P:
         n = self.tree.n
         return self._steerable(slice(0, n)) & ~self.goal_tried[:n]
 
-    def goal_extension_possible(self) -> bool:
-        """False when every (node, face) pair has tried its goal-directed extension."""
-        return bool(self._goal_starts().any())
-
     def try_clear_goal(self, node: int) -> int | None:
         """From a new node: when a Dubins path to the goal clears every obstacle, follow it."""
         t = self.tree
@@ -320,7 +316,7 @@ class CA3P:
                 goal_node = self.goal_directed_extension()
                 continue
             near = self.nearest_reachable(q)
-            if not np.isfinite(near[4]) and not self.goal_extension_possible():
+            if not np.isfinite(near[4]) and not self._goal_starts().any():
                 return self._result(None, "exhausted")
             n_before = t.n
             for _ in range(EXTEND_STEPS):
