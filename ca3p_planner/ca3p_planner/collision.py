@@ -39,13 +39,20 @@ def transform_many(vertices, poses) -> np.ndarray:
     return np.stack([x, y], axis=-1)
 
 
+def _next(p):
+    """Each polygon's vertices shifted by one, ``p[..., k + 1, :]`` (the end points of the edges)."""
+    return np.concatenate((p[..., 1:, :], p[..., :1, :]), axis=-2)
+
+
 def _edges(p):
     """Edge start points, edge vectors, outward unit normals and validity of polygons ``(..., K, 2)``."""
-    e = np.roll(p, -1, axis=-2) - p
-    length = np.hypot(e[..., 0], e[..., 1])
+    e = _next(p) - p
+    length = np.sqrt(e[..., 0] ** 2 + e[..., 1] ** 2)
     valid = length > _EDGE_EPS
-    safe = np.where(valid, length, 1.0)
-    n = np.stack([e[..., 1], -e[..., 0]], axis=-1) / safe[..., None]
+    inv = 1.0 / np.where(valid, length, 1.0)
+    n = np.empty_like(e)
+    n[..., 0] = e[..., 1] * inv
+    n[..., 1] = -e[..., 0] * inv
     return p, e, n, valid
 
 
@@ -61,8 +68,9 @@ def sat_penetration(p, q):
     best_d, best_n = None, None
     for a, b, sign in ((p, q, 1.0), (q, p, -1.0)):
         _, _, n, valid = _edges(a)
-        pa = np.einsum("...kd,...jd->...kj", a, n)  # (..., Ka, E)
-        pb = np.einsum("...kd,...jd->...kj", b, n)
+        nt = np.swapaxes(n, -1, -2)
+        pa = a @ nt  # (..., Ka, E)
+        pb = b @ nt
         d_pos = pa.max(axis=-2) - pb.min(axis=-2)  # move b along +n by this
         d_neg = pb.max(axis=-2) - pa.min(axis=-2)  # move b along -n by this
         d = np.minimum(d_pos, d_neg)
@@ -99,18 +107,21 @@ def point_segment_distance(points, a, b) -> np.ndarray:
 
 def sat_depth(p, q) -> np.ndarray:
     """Batched penetration depth of convex polygons (m): > 0 overlap, else minus the largest SAT gap
-    (a lower bound of the distance). Like :func:`sat_penetration` without the direction (cheaper)."""
+    (a lower bound of the distance). Like :func:`sat_penetration` without the direction (cheaper: both
+    polygons are projected onto the edge normals of both at once)."""
     p = np.asarray(p, float)
     q = np.asarray(q, float)
-    best = None
-    for a, b in ((p, q), (q, p)):
-        _, _, n, valid = _edges(a)
-        pa = np.einsum("...kd,...jd->...kj", a, n)
-        pb = np.einsum("...kd,...jd->...kj", b, n)
-        d = np.minimum(pa.max(axis=-2) - pb.min(axis=-2), pb.max(axis=-2) - pa.min(axis=-2))
-        d = np.where(valid, d, np.inf).min(axis=-1)
-        best = d if best is None else np.minimum(best, d)
-    return best
+    _, _, n_p, valid_p = _edges(p)
+    _, _, n_q, valid_q = _edges(q)
+    batch = np.broadcast_shapes(p.shape[:-2], q.shape[:-2])
+    n = np.concatenate((np.broadcast_to(n_p, batch + n_p.shape[-2:]), np.broadcast_to(n_q, batch + n_q.shape[-2:])), -2)
+    valid = np.concatenate((np.broadcast_to(valid_p, batch + valid_p.shape[-1:]),
+                            np.broadcast_to(valid_q, batch + valid_q.shape[-1:])), -1)
+    nt = np.swapaxes(n, -1, -2)
+    pa, pb = p @ nt, q @ nt  # (..., K1, E), (..., K2, E): projections on every normal
+    d = np.minimum(pa.max(axis=-2) - pb.min(axis=-2), pb.max(axis=-2) - pa.min(axis=-2))
+    d[~valid] = np.inf
+    return d.min(axis=-1)
 
 
 def separation_distance(p, q) -> np.ndarray:
@@ -118,8 +129,8 @@ def separation_distance(p, q) -> np.ndarray:
     disjoint (smallest vertex-to-edge distance both ways); meaningless when they overlap."""
     p = np.asarray(p, float)
     q = np.asarray(q, float)
-    d1 = point_segment_distance(p, q, np.roll(q, -1, axis=-2)).min(axis=(-1, -2))
-    d2 = point_segment_distance(q, p, np.roll(p, -1, axis=-2)).min(axis=(-1, -2))
+    d1 = point_segment_distance(p, q, _next(q)).min(axis=(-1, -2))
+    d2 = point_segment_distance(q, p, _next(p)).min(axis=(-1, -2))
     return np.minimum(d1, d2)
 
 
@@ -134,9 +145,10 @@ def disc_polygon_distance(centre, radius, polygons) -> np.ndarray:
     c = np.asarray(centre, float)
     p = np.asarray(polygons, float)
     a, _, n, valid = _edges(p)
-    sep = np.einsum("...kd,...kd->...k", c[..., None, :] - a, n)
+    r = c[..., None, :] - a
+    sep = r[..., 0] * n[..., 0] + r[..., 1] * n[..., 1]
     sep = np.where(valid, sep, -np.inf).max(axis=-1)
-    seg = point_segment_distance(c[..., None, :], p, np.roll(p, -1, axis=-2))[..., 0, :].min(axis=-1)
+    seg = point_segment_distance(c[..., None, :], p, _next(p))[..., 0, :].min(axis=-1)
     return np.where(sep > 0.0, seg, sep) - radius
 
 
@@ -231,7 +243,7 @@ class ContactManifold:
 def _max_separation(a, b):
     """Largest separation of polygon b from an edge of a: ``(value, edge index)``."""
     start, _, n, valid = _edges(a)
-    sep = np.einsum("kjd,jd->kj", b[:, None, :] - start[None], n).min(axis=0)  # (Ea,)
+    sep = (b @ n.T - np.sum(start * n, axis=1)).min(axis=0)  # (Ea,)
     sep = np.where(valid, sep, -np.inf)
     i = int(np.argmax(sep))
     return float(sep[i]), i
@@ -281,7 +293,7 @@ def contact_manifold(p, q, parallel_tol: float = 0.1) -> ContactManifold:
 
 def _closest_on_boundary(points, poly):
     """Per point ``(P, 2)``: distance to the boundary of ``poly`` (K, 2) and the nearest boundary point."""
-    a, e = poly, np.roll(poly, -1, axis=0) - poly
+    a, e = poly, _next(poly) - poly
     d = points[:, None, :] - a[None]
     t = np.clip(np.einsum("pkd,kd->pk", d, e) / np.maximum(np.einsum("kd,kd->k", e, e), _EDGE_EPS**2), 0.0, 1.0)
     c = a[None] + t[..., None] * e[None]
