@@ -325,45 +325,44 @@ class PushedBody:
         ``poses[0]`` is the start pose and ``poses[-1]`` exactly what :meth:`rollout` returns.
         """
         if np.ndim(pose) == 1 and all(np.ndim(v) == 0 for v in (face, s, f_n, f_t, slide_rate)):
-            return self._rollout_scalar(pose, int(face), float(s), float(f_n), float(f_t), float(slide_rate),
-                                        dt, substeps)
-        x = self.centroid_pose(pose)
-        s = np.asarray(s, float)
-        rate = np.asarray(slide_rate, float)
-        h = dt / substeps
-        xs, ss = [x], [s]
-        for _ in range(substeps):
-            xi = self.twist(face, s, f_n, f_t)
-            x, xi = np.broadcast_arrays(x, xi)
-            c, sn = np.cos(x[..., 2]), np.sin(x[..., 2])
-            x = x + h * np.stack([c * xi[..., 0] - sn * xi[..., 1], sn * xi[..., 0] + c * xi[..., 1], xi[..., 2]], -1)
-            s = s + h * rate
-            xs.append(x)
-            ss.append(s)
-        shape = np.broadcast_shapes(*(a.shape for a in xs[1:]))
-        xs = np.stack([np.broadcast_to(a, shape) for a in xs])
-        ss = np.stack(np.broadcast_arrays(*ss))
-        return self.body_pose(xs), ss
+            x0 = tuple(float(v) for v in self.centroid_pose(pose))  # one input: plain floats, math.cos
+            (mx, my), (tx, ty) = self._mid[face].tolist(), self._tan[face].tolist()
+            xs, ss = self._euler(x0, (mx, my, tx, ty), float(s), float(f_n), float(f_t), float(slide_rate), dt,
+                                 substeps, math.cos, math.sin)
+            return self.body_pose(np.array(xs)), ss
+        x0 = self.centroid_pose(pose)
+        face = np.asarray(face, int)
+        s, f_n, f_t, rate = (np.asarray(v, float) for v in (s, f_n, f_t, slide_rate))
+        shape = np.broadcast_shapes(x0.shape[:-1], face.shape, s.shape, f_n.shape, f_t.shape, rate.shape)
+        mid, tan = self._mid[face], self._tan[face]
+        xs, ss = self._euler((x0[..., 0], x0[..., 1], x0[..., 2]), (mid[..., 0], mid[..., 1], tan[..., 0], tan[..., 1]),
+                             s, f_n, f_t, rate, dt, substeps, np.cos, np.sin)
+        poses = np.empty((substeps + 1,) + shape + (3,))
+        for i, x in enumerate(xs):
+            poses[i, ..., 0], poses[i, ..., 1], poses[i, ..., 2] = x
+        return self.body_pose(poses), np.stack(np.broadcast_arrays(*ss))
 
-    def _rollout_scalar(self, pose, face, s, f_n, f_t, rate, dt, substeps):
-        """:meth:`rollout_path` for one scalar input, in plain floats (the planner's hot path)."""
-        mx, my = self._mid[face]
-        tx, ty = self._tan[face]
-        nx, ny = -ty, tx
+    def _euler(self, x0, face_frame, s, f_n, f_t, rate, dt, substeps, cos, sin):
+        """Explicit Euler sub-steps of ``X' = R(theta) A J_c(s)^T f``, ``s' = rate`` from the centroid pose
+        ``x0 = (x, y, theta)``, component by component (floats or broadcasting arrays, with the matching
+        ``cos``/``sin``); ``face_frame = (mid_x, mid_y, tan_x, tan_y)`` of the pushed face (centroid frame).
+        Returns the list of ``(x, y, theta)`` and the list of ``s``, start included."""
+        mx, my, tx, ty = face_frame
+        nx, ny = -ty, tx  # the inward normal
         k, ic2 = self.scale, 1.0 / self.c**2
-        x, y, th = (float(v) for v in self.centroid_pose(pose))
-        fx, fy = k * (f_n * nx + f_t * tx), k * (f_n * ny + f_t * ty)
+        fx, fy = k * (f_n * nx + f_t * tx), k * (f_n * ny + f_t * ty)  # body-frame force, constant
         h = dt / substeps
-        xs, ss = [(x, y, th)], [s]
+        x, y, th = x0
+        xs, ss = [x0], [s]
         for _ in range(substeps):
             px, py = mx + s * tx, my + s * ty
             om = k * ic2 * (f_n * (px * ny - py * nx) + f_t * (px * ty - py * tx))
-            c, sn = math.cos(th), math.sin(th)
+            c, sn = cos(th), sin(th)
             x, y, th = x + h * (c * fx - sn * fy), y + h * (sn * fx + c * fy), th + h * om
             s = s + h * rate
             xs.append((x, y, th))
             ss.append(s)
-        return self.body_pose(np.array(xs)), ss
+        return xs, ss
 
     def rod_position(self, pose, face, s) -> np.ndarray:
         """Rod axis in world (m): contact point ``- ROD_RADIUS n``, for a scene body-frame ``pose``."""
