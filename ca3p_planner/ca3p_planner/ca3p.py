@@ -99,6 +99,8 @@ class CA3P:
         self.cost = np.zeros(options.max_nodes)  # slider path length from the root (m)
         self.goal_tried = np.zeros((options.max_nodes, self.body.n_faces), dtype=bool)
         self.goal = np.asarray(problem.goal, float)
+        self.goal_length = np.zeros((options.max_nodes, self.body.n_faces))  # see _goal_lengths
+        self._goal_lengths_known = 0
         self.counts = {"samples": 0, "rejected": 0, "goal_extensions": 0, "steps_simulated": 0}
         self.rejections: dict[str, int] = {}
         self.start_face = start_face(self.body)
@@ -122,7 +124,7 @@ class CA3P:
         """Line 4: nearest point to ``q`` over every node's reachable sets: ``(node, face, sample, alpha, d2)``."""
         t = self.tree
         return self.reach.project(q, t.pose[: t.n], t.reach[: t.n], t.ray_ok[: t.n], t.face[: t.n],
-                                  self.options.switch_penalty)
+                                  self.options.switch_penalty, norms=t.reach_norm[: t.n])
 
     def generating_state(self, near) -> int:
         """Line 5: the generating state (tree node) of the reachable set that holds the nearest point."""
@@ -200,7 +202,7 @@ class CA3P:
         if not allowed.any():
             return None
         faces = np.arange(self.body.n_faces)
-        length = self.steer.length(t.pose[:n, None, :], faces[None, :], self.goal)
+        length = self._goal_lengths(n)
         score = COST_WEIGHT * self.cost[:n, None] + length + SWITCH_COST * (faces[None, :] != t.face[:n, None])
         score = np.where(allowed, score, np.inf)
         order = np.argsort(score, axis=None)[:GOAL_CANDIDATES]
@@ -230,7 +232,7 @@ class CA3P:
         allowed = self._steerable(slice(node, node + 1))[0] & ~self.goal_tried[node]
         faces = np.flatnonzero(allowed)
         if len(faces) > 2:  # the current face and the other face with the shortest path
-            length = self.steer.length(t.pose[node], faces, self.goal)
+            length = self._goal_lengths(node + 1)[node, faces]
             length[faces == t.face[node]] = -1.0
             faces = faces[np.argsort(length)[:2]]
         for face in faces:
@@ -289,6 +291,16 @@ class CA3P:
             if out.ok:
                 return cand, out
         return push, out if out is not None else self.simulate_contacts(node, push)
+
+    def _goal_lengths(self, n: int) -> np.ndarray:
+        """Dubins length (m) of the flat output from each of the first ``n`` nodes to the goal, per face:
+        ``(n, F)``. A node's pose never changes, so each row is computed once, when first asked for."""
+        k = self._goal_lengths_known
+        if k < n:
+            faces = np.arange(self.body.n_faces)
+            self.goal_length[k:n] = self.steer.length(self.tree.pose[k:n, None, :], faces[None, :], self.goal)
+            self._goal_lengths_known = n
+        return self.goal_length[:n]
 
     def _steerable(self, rows: slice) -> np.ndarray:
         """Faces each node may steer on: allowed faces, the current one only from its midpoint."""
@@ -354,7 +366,8 @@ class CA3P:
                     ok[f] = bool(self.model.rod_fits(pose, obstacles, f, 0.0))
         reach, end, rod = self.reach.vertices(pose, face, s)
         ray_ok = ok[:, None] & self.checker.valid_mask(end, rod)
-        i = self.tree.add(pose, face, s_start, s, parent, inputs, obstacles, touching, ok, reach, ray_ok)
+        i = self.tree.add(pose, face, s_start, s, parent, inputs, obstacles, touching, ok, reach, ray_ok,
+                          self.reach.ray_norms(reach))
         if parent >= 0:
             self.cost[i] = self.cost[parent] + float(np.hypot(*(pose[:2] - self.tree.pose[parent, :2])))
         return i

@@ -101,21 +101,27 @@ class ReachableSets:
         return wrapped_diff(end, np.asarray(pose, float)), end, rod
 
     # -- queries ---------------------------------------------------------------------------------
+    def ray_norms(self, reach) -> np.ndarray:
+        """Weighted squared length of every ray, ``(..., F, K)`` for ``reach (..., F, K, 3)``: the denominator
+        of :meth:`project`, which a tree stores per node (a node's rays never change)."""
+        return np.einsum("...c,...c,c->...", reach, reach, self.w2) + 1e-18
+
     def project(self, q, poses, reach, ray_ok, current_face=None, switch_penalty: float = 0.0,
-                slide_penalty: float = 1e-6):
+                slide_penalty: float = 1e-6, norms=None):
         """Project sample ``q`` onto the rays of ``n`` nodes: ``poses (n, 3)``, ``reach (n, F, K, 3)``.
 
-        ``ray_ok (n, F, K)`` masks the rays out of bounds. Returns ``(node, face, sample, alpha, dist2)``
-        of the nearest ray point (weighted metric); ``alpha`` is 0 when every ray is masked.
+        ``ray_ok (n, F, K)`` masks the rays out of bounds; ``norms (n, F, K)`` is :meth:`ray_norms` of
+        ``reach`` when the caller has it. Returns ``(node, face, sample, alpha, dist2)`` of the nearest ray
+        point (weighted metric); ``alpha`` is 0 when every ray is masked.
         Ranking adds ``switch_penalty`` (m) to the distance on faces other than ``current_face (n,)`` and
         ``slide_penalty`` (m) on sliding samples, so that sticking pushes on the same face win ties.
         """
         diff = wrapped_diff(np.asarray(q, float)[None, :], poses)  # (n, 3)
-        w = self.w2
-        num = np.einsum("nfkc,nc,c->nfk", reach, diff, w)
-        den = np.einsum("nfkc,nfkc,c->nfk", reach, reach, w) + 1e-18
-        alpha = np.clip(num / den, 0.0, 1.0)
-        d0 = np.einsum("nc,nc,c->n", diff, diff, w)
+        wd = diff * self.w2
+        num = (reach @ wd[:, None, :, None])[..., 0]  # (n, F, K)
+        den = self.ray_norms(reach) if norms is None else norms
+        alpha = np.minimum(np.maximum(num / den, 0.0), 1.0)
+        d0 = np.sum(diff * wd, axis=-1)
         dist2 = d0[:, None, None] - 2.0 * alpha * num + alpha * alpha * den
         rank = np.sqrt(np.maximum(dist2, 0.0)) + slide_penalty * (self.sample_slide != 0)[None, None, :]
         if current_face is not None and switch_penalty:

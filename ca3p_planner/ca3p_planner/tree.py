@@ -5,8 +5,8 @@ offset of the step that reached it (``face``, ``s_start`` at the start of that s
 end, m along the face from its midpoint), the parent index (-1 for the root), the input of that step
 ``(f_n, f_t, slide_rate)`` (m/s), the planning scene = every movable obstacle's pose ``(M, 3)``, and
 the reachable-set data the nearest query reads (``reach``: per face and input sample the pose change
-over one full-force step, ``face_ok``: which faces the node may push on, ``ray_ok``: which samples are
-not known to be blocked).
+over one full-force step, ``reach_norm``: each of those changes' weighted squared length, ``face_ok``:
+which faces the node may push on, ``ray_ok``: which samples are not known to be blocked).
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ class Tree:
         self.touching = np.zeros(capacity, dtype=bool)
         self.face_ok = np.zeros((capacity, n_faces), dtype=bool)
         self.reach = np.zeros((capacity, n_faces, n_samples, 3))
+        self.reach_norm = np.ones((capacity, n_faces, n_samples))
         self.ray_ok = np.zeros((capacity, n_faces, n_samples), dtype=bool)
         self.depth = np.zeros(capacity, dtype=np.int64)
 
@@ -38,7 +39,7 @@ class Tree:
         return self.n >= self.capacity
 
     def add(self, pose, face: int, s_start: float, s: float, parent: int, inputs, obstacles,
-            touching: bool, face_ok, reach, ray_ok=True) -> int:
+            touching: bool, face_ok, reach, ray_ok=True, reach_norm=1.0) -> int:
         """Append a node; returns its index."""
         if self.full:
             raise IndexError("tree is full")
@@ -53,6 +54,7 @@ class Tree:
         self.touching[i] = touching
         self.face_ok[i] = face_ok
         self.reach[i] = reach
+        self.reach_norm[i] = reach_norm
         self.ray_ok[i] = ray_ok
         self.depth[i] = 0 if parent < 0 else self.depth[parent] + 1
         self.n += 1
