@@ -96,19 +96,19 @@ def build_lcp(contacts: list[Contact], bodies: dict[int, BodyState], dt: float):
     for k, b in enumerate(unknown):
         A_blk[3 * k:3 * k + 3, 3 * k:3 * k + 3] = bodies[b].A
     G = J @ A_blk @ J.T  # relative velocity per unit force, (2nc, 2nc)
-    S1 = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, -1.0], [0.0, 0.0]])  # velocity rows
-    E1 = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, -1.0, 0.0]])  # z -> (f_n, f_t)
-    S = np.kron(np.eye(nc), S1)
-    W = np.kron(np.eye(nc), E1)
-    L = np.zeros((4 * nc, 4 * nc))
-    gap_rows = np.zeros(4 * nc)
+    # per contact, velocity rows (v_n, v_t, -v_t, 0) and force columns z -> (f_n, f_t+ - f_t-)
+    GW = np.zeros((2 * nc, 4 * nc))
+    GW[:, 0::4], GW[:, 1::4], GW[:, 2::4] = G[:, 0::2], G[:, 1::2], -G[:, 1::2]
+    M = np.zeros((4 * nc, 4 * nc))
+    M[0::4], M[1::4], M[2::4] = GW[0::2], GW[1::2], -GW[1::2]
+    q = np.zeros(4 * nc)
+    q[0::4], q[1::4], q[2::4] = v0[0::2], v0[1::2], -v0[1::2]
     for k, c in enumerate(contacts):
         i = 4 * k
-        L[i + 1, i + 3] = L[i + 2, i + 3] = 1.0
-        L[i + 3, i:i + 4] = [c.mu, -1.0, -1.0, 0.0]
-        gap_rows[i] = c.gap / dt
-    M = S @ G @ W + L
-    q = S @ v0 + gap_rows
+        M[i + 1, i + 3] += 1.0  # + lambda on both tangential rows
+        M[i + 2, i + 3] += 1.0
+        M[i + 3, i:i + 3] += [c.mu, -1.0, -1.0]  # mu f_n - f_t+ - f_t- (the friction cone row)
+        q[i] += c.gap / dt
     return M, q, J, A_blk, unknown, v0
 
 
