@@ -49,7 +49,8 @@ class PathChecker:
         """The step's motion, interpolated at ``samples`` intermediate configurations (poses linearly,
         angles along the shorter arc, the contact offset from ``s0`` to ``s1``), keeps the target and the
         rod in the workspace, the rod out of every obstacle and the target out of the fixed ones (1e-4 m),
-        and every pair of bodies within 1e-3 m of overlap."""
+        and every pair of bodies within 1e-3 m of overlap (the pairs the step moves: two still bodies keep the
+        overlap they had at the start)."""
         a = (np.arange(1, samples + 1) / (samples + 1))[:, None]
         p0, p1 = np.asarray(pose0, float), np.asarray(pose1, float)
         d = p1 - p0
@@ -64,21 +65,24 @@ class PathChecker:
             return False
         if not len(self.vertices):
             return True
-        moved = np.any(np.abs(do) > 1e-12)
+        moved = np.any(np.abs(do) > 1e-12, axis=1)  # (M,) obstacles the step moves
         reach = self.target_radius + 2.5 * ROD_RADIUS + float(np.hypot(d[0], d[1])) + 0.005
         far = np.hypot(*(o0[:, :2] - p0[:2]).T) > reach + self.radii
-        if not moved and far.all():
+        if not moved.any() and far.all():
             return True  # broad phase: nothing within reach of the target and the rod
         poly = transform_many(self.target_vertices, poses)  # (S, K, 2)
         opoly = transform_many(self.vertices, obs)  # (S, M, K, 2)
-        depth = sat_depth(poly[:, None], opoly)  # (S, M)
-        if np.any(depth[:, self.is_fixed] > FIXED_TOLERANCE) or np.any(depth[:, ~self.is_fixed] > OVERLAP_TOLERANCE):
+        near = ~far | moved  # a still obstacle out of reach cannot meet the target or the rod
+        depth = sat_depth(poly[:, None], opoly[:, near])  # (S, m)
+        fixed = self.is_fixed[near]
+        if np.any(depth[:, fixed] > FIXED_TOLERANCE) or np.any(depth[:, ~fixed] > OVERLAP_TOLERANCE):
             return False
-        if np.any(disc_polygon_distance(rods[:, None, :], ROD_RADIUS, opoly) < -FIXED_TOLERANCE):
+        if np.any(disc_polygon_distance(rods[:, None, :], ROD_RADIUS, opoly[:, near]) < -FIXED_TOLERANCE):
             return False
         i, j = self.pairs
-        if len(i):
-            dd = sat_depth(opoly[:, i], opoly[:, j])
+        pair_moves = moved[i] | moved[j]  # two still obstacles keep the overlap they had at the start
+        if pair_moves.any():
+            dd = sat_depth(opoly[:, i[pair_moves]], opoly[:, j[pair_moves]])
             if np.any(dd > OVERLAP_TOLERANCE):
                 return False
         return True
