@@ -129,8 +129,13 @@ class InteractionModel:
         near = self._near(self.target.centroid_pose(tp)[:2], self._tradius + gap, op)
         if not len(near):
             return False
-        poly = col.transform_many(self._tverts, tp)
-        return bool(np.any(col.polygon_distance(poly[None], self._polygons(op, near)) < gap))
+        poly = col.transform_many(self._tverts, tp)[None]
+        polys = self._polygons(op, near)
+        depth = col.sat_depth(poly, polys)  # > 0: overlap; else minus a lower bound of the gap
+        if np.any(depth > 0.0):
+            return True
+        close = -depth < gap  # only these can be closer than gap: their exact distance decides
+        return bool(np.any(close) and np.any(col.separation_distance(poly, polys[close]) < gap))
 
     def rod_fits(self, target_pose, obstacle_poses, face, s) -> bool:
         """True when the rod disc at ``(face, s)`` overlaps no obstacle and lies inside the workspace."""
