@@ -7,7 +7,8 @@ import pytest
 from ca3p_msgs_py.scene import FIXED, MOVABLE, TARGET, Body, Friction, Goal, Scene, Shape, Tolerance
 from ca3p_msgs_py.scene_io import load_scene
 from ca3p_planner.interaction import InteractionModel
-from ca3p_planner.mechanics import ROD_RADIUS
+from ca3p_planner.mechanics import ROD_RADIUS, PushedBody
+from ca3p_planner.pathcheck import PathChecker
 
 from ca3p_planner import contact_lcp
 
@@ -203,3 +204,34 @@ def test_predicates():
         model.step(tp, op[:1], *PUSH)
     with pytest.raises(ValueError, match="face"):
         model.step(tp, op, 7, 0.0, 0.1, 0.0, 0.0)
+
+
+def test_touching_is_decided_by_the_exact_distance_where_the_sat_bound_is_below_the_gap():
+    """Corner to corner on the diagonal, both axis gaps below the 2 mm touch gap (the SAT bound): 1.5 mm on each
+    axis puts the corners 2.1 mm apart (not touching), 1.3 mm puts them 1.8 mm apart (touching)."""
+    for axis_gap, touching in ((0.0015, False), (0.0013, True)):
+        box = ((0.06, 0.06), (0.285 + 0.03 + axis_gap, 0.16 + 0.03 + axis_gap, 0.0))
+        model = InteractionModel(make_scene([box]))
+        tp, op = np.array(model.scene.target.pose), model.initial_obstacle_poses()
+        assert model.target_touches_obstacle(tp, op) is touching, axis_gap
+
+
+def _sweep(obstacles, moves):
+    """PathChecker.sweep_ok of a 10 mm centred push on a scene of boxes; ``moves`` (M, 3) the obstacles' motion."""
+    scene = make_scene(obstacles)
+    checker = PathChecker(scene, PushedBody.target_of(scene))
+    op = np.array([o.pose for o in scene.obstacles], float)
+    tp = np.array(scene.target.pose)
+    return checker.sweep_ok(tp, tp + [0.01, 0.0, 0.0], op, op + np.asarray(moves, float), BACK, 0.0, 0.0)
+
+
+def test_the_swept_check_tests_the_obstacle_pairs_a_step_moves():
+    """Two boxes that overlap by 5 mm far from the target stay as they were: the step is fine. Moving one of them
+    keeps the overlap above 1 mm: rejected. A box carried through a fixed wall between the step's ends is rejected
+    although both ends are clear and the wall is out of the target's reach."""
+    pair = [((0.06, 0.06), (0.10, 0.40, 0.0)), ((0.06, 0.06), (0.155, 0.40, 0.0))]
+    assert _sweep(pair, np.zeros((2, 3)))
+    assert not _sweep(pair, [[0.001, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    wall = [((0.04, 0.04), (0.08, 0.40, 0.0)), ((0.004, 0.1), (0.13, 0.40, 0.0), FIXED)]
+    assert _sweep(wall, [[0.02, 0.0, 0.0], [0.0, 0.0, 0.0]])  # the box ends 8 mm short of the wall
+    assert not _sweep(wall, [[0.10, 0.0, 0.0], [0.0, 0.0, 0.0]])  # ends beyond it: through it on the way
