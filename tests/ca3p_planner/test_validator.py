@@ -7,6 +7,7 @@ or, for the head-on push of a free box, from the analytic answer (both bodies mo
 import copy
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -431,3 +432,16 @@ def test_validator_imports_nothing_of_the_planner():
                 top = name.split(".")[0]
                 ok = top in sys.stdlib_module_names or top == "numpy" or name in allowed_msgs
                 assert ok, f"{f.name} imports {name}"
+
+
+def test_the_exact_solver_enumerates_contact_modes_where_lemke_ends_on_a_ray():
+    """Recorded (14 Dec 2026, paper_scene1, CA3P seed 2, step 55): the validator's LCP of a step with 7 contacts,
+    the rod and six body contacts in a chain of pushed boxes. Lemke ends on a secondary ray (it is not complete for
+    these matrices), and with 5 contacts the enumeration limit the validator called the step a jam. The contact
+    modes give a solution with bounded forces: the bodies do not jam."""
+    data = json.loads((Path(__file__).parent / "data" / "lcp_lemke_ray_7_contacts.json").read_text())
+    M, q = np.array(data["M"]), np.array(data["q"])
+    assert M.shape == (28, 28) and lcp_exact.lemke(M, q) is None
+    z = lcp_exact.solve_lcp(M, q)
+    assert z is not None and lcp_exact.is_solution(M, q, z)
+    assert np.abs(z).max() < 1.0  # normalised forces, m/s: nothing ill-conditioned

@@ -19,6 +19,9 @@ import numpy as np
 
 #: Feasibility / complementarity tolerance used to accept a solution.
 TOL = 1e-9
+#: :func:`solve_lcp` enumerates the contact modes of LCPs with up to this many contacts when Lemke ends on a ray
+#: (5^7 = 78125 square solves, about 1 s; a pushed chain of boxes gives 7: the rod and six body contacts).
+MAX_ENUMERATED_CONTACTS = 7
 
 
 def is_solution(M: np.ndarray, q: np.ndarray, z: np.ndarray, tol: float = TOL) -> bool:
@@ -144,15 +147,16 @@ def enumerate_contact_modes(M: np.ndarray, q: np.ndarray, max_contacts: int = 5)
 
 def solve_lcp(M: np.ndarray, q: np.ndarray, contact_blocks: bool = True) -> np.ndarray | None:
     """Solve LCP(M, q) exactly: Lemke first; if it ends on a ray, enumeration: of contact modes for a
-    friction-contact LCP (``contact_blocks``, up to 5 contacts), else of all complementary bases (n <= 12).
+    friction-contact LCP (``contact_blocks``, up to :data:`MAX_ENUMERATED_CONTACTS` contacts), else of all
+    complementary bases (n <= 12). Lemke is not complete for these (not P-) matrices: a ray does not prove a jam.
 
     Returns ``None`` when no solution is found (for the contact model: the bodies jam).
     """
     z = lemke(M, q)
     if z is not None and is_solution(M, q, z):
         return z
-    if contact_blocks and len(q) % 4 == 0 and len(q) // 4 <= 5:
-        return enumerate_contact_modes(M, q)
+    if contact_blocks and len(q) % 4 == 0 and len(q) // 4 <= MAX_ENUMERATED_CONTACTS:
+        return enumerate_contact_modes(M, q, max_contacts=MAX_ENUMERATED_CONTACTS)
     if len(q) <= 12:
         return enumerate_bases(M, q)
     return None
