@@ -16,11 +16,7 @@ from __future__ import annotations
 
 import gc
 import math
-import multiprocessing
-import signal
 import threading
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, replace
 from multiprocessing import resource_tracker
 from multiprocessing import util as mp_util
@@ -32,6 +28,7 @@ from ca3p_msgs_py.scene import Scene, Tolerance
 from .mechanics import ROD_RADIUS
 from .planner import PlanResult, plan
 from .problem import PLANNERS, PlannerOptions, make_problem
+from .worker import Worker, WorkerDied
 
 SCENE_SOURCE_FILE = "file"  # poses from the scene file (no scene message yet)
 SCENE_SOURCE_TOPIC = "topic"  # poses from the scene-state topic
@@ -112,21 +109,10 @@ def grown_workspace(scene: Scene, start, tolerance: float) -> Scene:
     return replace(scene, workspace_x=grown_x, workspace_y=grown_y)
 
 
-def _worker_init() -> None:
-    """The worker ignores SIGINT: Ctrl-C of the node's process group stops the node, which then
-    shuts the worker down (no traceback, no orphan)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 def _run(scene: Scene, planner: str, options: PlannerOptions, start, goal, tolerance) -> PlanResult:
     """Worker-process entry: check the problem and plan (PlanningError passes through)."""
     scene = replace(scene, goal=replace(scene.goal, tolerance=tolerance))
     return plan(scene, planner, options, start, goal)
-
-
-def _new_pool() -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_worker_init)
 
 
 class PlanningService:
@@ -141,7 +127,7 @@ class PlanningService:
         self._source = SCENE_SOURCE_FILE
         self._busy = False
         self._requests = 0
-        self._pool: ProcessPoolExecutor | None = None
+        self._worker: Worker | None = None
         self._closed = False
 
     # -- the planning scene ---------------------------------------------------------------
@@ -223,7 +209,7 @@ class PlanningService:
             return PlanOutcome(PlanCode.OK, message, request_id, goal, result, scene)
         except PlanningError as exc:
             return PlanOutcome(exc.code, exc.message, request_id, goal)
-        except (RuntimeError, BrokenProcessPool) as exc:  # the node shuts down (no new futures) or the worker died
+        except RuntimeError as exc:  # the node shuts down, or the worker died (WorkerDied)
             return PlanOutcome(PlanCode.BUSY, f"the planning worker is not available: {exc}", request_id, goal)
         finally:
             with self._lock:
@@ -233,47 +219,32 @@ class PlanningService:
         for attempt in range(2):
             if self._closed:
                 raise RuntimeError("the planning service is closed")
-            if self._pool is None:
-                self._pool = _new_pool()
+            worker = self._worker = self._worker or Worker()
             try:
-                return self._pool.submit(_run, *args).result()
-            except BrokenProcessPool:
-                self._pool = None  # the worker died (killed?): start a fresh one once
+                return worker.call(_run, *args)
+            except WorkerDied:
+                self._worker = None  # the worker died (killed?): start a fresh one once
                 if attempt:
                     raise
         raise AssertionError("unreachable")
 
     def warm_up(self) -> None:
         """Start the worker process and import the planner there (so the first request is not slower)."""
-        if self._pool is None:
-            self._pool = _new_pool()
-        self._pool.submit(math.sqrt, 1.0).result()
+        self._worker = self._worker or Worker()
+        self._worker.call(math.sqrt, 1.0)
 
     def close(self) -> None:
         """End the worker (a plan still running with it: its request answers ``busy``); no new one starts."""
         self._closed = True
-        pool, self._pool = self._pool, None
-        if pool is not None:
-            processes = list(getattr(pool, "_processes", {}).values())
-            pool.shutdown(wait=False, cancel_futures=True)
-            for proc in processes:  # a plan still running would keep the worker alive: end it
-                proc.terminate()
-            for proc in processes:  # and wait for it, so that the node leaves no process behind when it exits
-                proc.join(2.0)
-                if proc.is_alive():
-                    proc.kill()
-                    proc.join(1.0)
-            pool.shutdown(wait=True)  # the worker is gone: its management thread and queues end now
-            del pool
-            gc.collect()  # the queues' semaphores unregister from the resource tracker now, not at exit
+        worker, self._worker = self._worker, None
+        if worker is not None:
+            worker.close()
 
     @staticmethod
     def stop_resource_tracker() -> None:
-        """At process exit: stop and reap the spawn context's resource tracker (a child of this process), which
-        would otherwise outlive the node as a zombie in its process group."""
-        # first release what the tracker still tracks (the pool's queue semaphores): their finalizers unlink and
-        # unregister them; stopped before that, the tracker reports them as leaked and unlinks them itself,
-        # and the finalizers at exit then fail on names that are gone
+        """At process exit: stop and reap the spawn context's resource tracker (a child of this process, started
+        with the worker; the worker registers nothing with it), which would otherwise outlive the node as a zombie
+        in its process group."""
         gc.collect()
         mp_util._run_finalizers(0)
         stop = getattr(resource_tracker._resource_tracker, "_stop", None)
