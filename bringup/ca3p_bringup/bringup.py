@@ -392,6 +392,7 @@ def main(argv: list[str] | None = None) -> int:
     import rclpy
     from ca3p_msgs_py.environment import apply_to_current_process
     from ca3p_msgs_py.errors import SceneError
+    from ca3p_msgs_py.process import StopEvent
     from ca3p_msgs_py.scene_io import load_scene
     from rclpy.signals import SignalHandlerOptions
 
@@ -404,7 +405,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ca3p-bringup: error: {exc}", file=sys.stderr)
         return rm.EXIT_BAD_ARGS
     cfg.out.mkdir(parents=True, exist_ok=True)
-    stop = threading.Event()
+    stop = StopEvent()  # set by the signal handlers
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
     apply_to_current_process()
     rclpy.init(args=["ca3p_bringup"], signal_handler_options=SignalHandlerOptions.NO)

@@ -37,6 +37,7 @@ import threading
 import time
 
 import rclpy
+from ca3p_msgs_py.process import StopEvent
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -255,7 +256,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(rclpy.utilities.remove_ros_args(argv)[1:])
     if args.all and args.topics:
         build_parser().error("give --topics or --all, not both")
-    stop = threading.Event()
+    stop = StopEvent()  # set by the signal handlers
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

@@ -26,6 +26,8 @@ import threading
 import time
 from dataclasses import dataclass, field
 
+from ca3p_msgs_py.process import StopEvent
+
 from .bag_reader import Recording, format_info
 from .qos_yaml import profiles_from_yaml
 
@@ -222,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    stop = threading.Event()
+    stop = StopEvent()  # set by the signal handlers
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())

@@ -30,6 +30,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -38,6 +39,21 @@ from .environment import ros_environment
 SHM_DIR = Path("/dev/shm")
 _SEGMENT_LOCK = re.compile(r"^fastrtps_[0-9a-z]{16}_(el|sl)$")
 _PORT_LOCK = re.compile(r"^fastrtps_port\d{1,5}_(el|sl)$")
+
+
+class StopEvent(threading.Event):
+    """A ``threading.Event`` that a signal handler may set (``signal.signal(SIGTERM, lambda *_: stop.set())``).
+
+    ``Event.set`` and ``Event.wait`` hold a plain lock, and a Python signal handler runs in the main thread
+    between two bytecodes. A handler that sets the event while the main thread holds that lock (inside ``wait``,
+    or inside a first handler's ``set`` when a second signal arrives) blocks on it forever. Seen on 14 Dec 2026: a
+    ``ca3p-record`` killed by SIGTERM from its dying parent plus its process group's signals hung with six nested
+    handlers in ``Event.set``, ignoring every later SIGTERM. Here the lock is reentrant.
+    """
+
+    def __init__(self):
+        super().__init__()
+        self._cond = threading.Condition(threading.RLock())
 
 
 def resolve_executable(command: str) -> str:

@@ -8,12 +8,13 @@ import os
 import re
 import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
 import pytest
 from ca3p_msgs_py.environment import BOOTSTRAP_GUARD, fastdds_profile_path, ros_environment
-from ca3p_msgs_py.process import clean_shared_memory, resolve_executable, start_node
+from ca3p_msgs_py.process import StopEvent, clean_shared_memory, resolve_executable, start_node
 from ca3p_msgs_py.testing import ProcessGroup
 
 HERE = Path(__file__).resolve().parent
@@ -171,3 +172,20 @@ def test_killed_node_leaves_shared_memory_that_is_cleaned_and_a_live_one_keeps_i
         assert not (doomed_segments & _segments())
         assert survivor_segments <= _segments() and survivor.poll() is None
         assert survivor.stop() == 0, group.logs()
+
+
+def test_a_stop_event_can_be_set_by_a_handler_that_interrupts_set_or_wait():
+    """A signal handler runs in the main thread between two bytecodes, possibly while that thread holds the event's
+    lock (inside ``set`` or ``wait``). There ``threading.Event.set`` blocks forever; ``StopEvent.set`` does not."""
+    def handler_inside_set(event):
+        with event._cond:  # the main thread inside set() or wait(), holding the lock
+            event.set()  # the handler of a signal that arrived just then
+
+    for event, hangs in ((threading.Event(), True), (StopEvent(), False)):
+        thread = threading.Thread(target=handler_inside_set, args=(event,), daemon=True)
+        thread.start()
+        thread.join(1.0)
+        assert thread.is_alive() is hangs, type(event).__name__
+    event = StopEvent()
+    threading.Timer(0.1, event.set).start()
+    assert event.wait(5.0) and event.is_set()  # and it still wakes a waiting thread
