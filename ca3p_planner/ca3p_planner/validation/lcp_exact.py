@@ -112,7 +112,8 @@ def enumerate_bases(M: np.ndarray, q: np.ndarray, all_solutions: bool = False, t
 _MODES = ((), (0, 1), (0, 2), (0, 1, 3), (0, 2, 3))  # separate, stick +, stick -, slide +, slide -
 
 
-def enumerate_contact_modes(M: np.ndarray, q: np.ndarray, max_contacts: int = 5) -> np.ndarray | None:
+def enumerate_contact_modes(M: np.ndarray, q: np.ndarray,
+                            max_contacts: int = MAX_ENUMERATED_CONTACTS) -> np.ndarray | None:
     """Exact solve of a friction-contact LCP (4 rows per contact: normal, +t, -t, cone) by trying every
     combination of contact modes (separate, stick either way, slide either way): ``5^nc`` square solves.
 
@@ -156,7 +157,7 @@ def solve_lcp(M: np.ndarray, q: np.ndarray, contact_blocks: bool = True) -> np.n
     if z is not None and is_solution(M, q, z):
         return z
     if contact_blocks and len(q) % 4 == 0 and len(q) // 4 <= MAX_ENUMERATED_CONTACTS:
-        return enumerate_contact_modes(M, q, max_contacts=MAX_ENUMERATED_CONTACTS)
+        return enumerate_contact_modes(M, q)
     if len(q) <= 12:
         return enumerate_bases(M, q)
     return None
