@@ -101,7 +101,8 @@ class CA3P:
         self.goal = np.asarray(problem.goal, float)
         self.goal_length = np.zeros((options.max_nodes, self.body.n_faces))  # see _goal_lengths
         self._goal_lengths_known = 0
-        self.counts = {"samples": 0, "rejected": 0, "goal_extensions": 0, "steps_simulated": 0}
+        self.counts = {"samples": 0, "rejected": 0, "goal_extensions": 0, "steps_simulated": 0,
+                       "known_steps": 0}
         self.rejections: dict[str, int] = {}
         self.start_face = start_face(self.body)
         self._add_node(np.asarray(problem.start, float), self.start_face, 0.0, 0.0, -1,
@@ -336,6 +337,10 @@ class CA3P:
                     break
                 gen = self.generating_state(near)
                 push, _ = self.connect(gen, near, q)
+                if t.child_with(gen, push.face, push.s0, (push.f_n, push.f_t, push.slide_rate)) is not None:
+                    t.ray_ok[gen, near[1], near[2]] = False  # the ray's full step is a node already: grow from it
+                    self.counts["known_steps"] += 1
+                    break
                 outcome = self.simulate_contacts(gen, push)
                 if not outcome.ok:
                     t.ray_ok[gen, near[1], near[2]] = False  # do not try this ray again

@@ -33,6 +33,12 @@ class Tree:
         self.reach_norm = np.ones((capacity, n_faces, n_samples))
         self.ray_ok = np.zeros((capacity, n_faces, n_samples), dtype=bool)
         self.depth = np.zeros(capacity, dtype=np.int64)
+        self._children: dict[tuple, int] = {}  # (parent, face, s_start, f_n, f_t, slide_rate) -> child
+
+    def child_with(self, parent: int, face: int, s_start: float, inputs) -> int | None:
+        """The child of ``parent`` reached by exactly this step (face, start offset, ``(f_n, f_t, slide_rate)``),
+        or None. The model is deterministic: the same step from the same node gives the same node again."""
+        return self._children.get((int(parent), int(face), float(s_start), *(float(v) for v in inputs)))
 
     @property
     def full(self) -> bool:
@@ -57,6 +63,8 @@ class Tree:
         self.reach_norm[i] = reach_norm
         self.ray_ok[i] = ray_ok
         self.depth[i] = 0 if parent < 0 else self.depth[parent] + 1
+        if parent >= 0:
+            self._children.setdefault((int(parent), int(face), float(s_start), *(float(v) for v in inputs)), i)
         self.n += 1
         return i
 

@@ -189,3 +189,23 @@ def test_sampling_mixes_the_goal_the_goal_neighbourhood_and_the_workspace():
     assert abs(near.mean() - expected) < 0.03
     far = q[~at_goal & ~near]
     assert far[:, 0].min() < 0.05 and far[:, 0].max() > 0.45 and far[:, 1].min() < 0.05
+
+
+def _repeated_steps(tree) -> int:
+    """Nodes that repeat a sibling's step exactly (same parent, face, start offset and input)."""
+    n = tree.n
+    keys = np.column_stack([tree.parent[1:n], tree.face[1:n], tree.s_start[1:n], tree.inputs[1:n]])
+    return n - 1 - len(np.unique(keys, axis=0))
+
+
+def test_a_step_already_in_the_tree_is_not_added_again():
+    """The model is deterministic: a ray whose full step is a node already is closed instead of growing a twin
+    (in paper_scene1, nodes pinned against pushed boxes drew the same step back up to 194 times in 1500 nodes)."""
+    scene = load_scene("paper_scene1")
+    result = plan(scene, "ca3p", PlannerOptions(seed=1, max_nodes=600, time_limit=60.0), keep_tree=True)
+    tree = result.tree
+    assert result.stats["known_steps"] > 0  # the case arose and was caught
+    assert _repeated_steps(tree) == 0
+    child = int(np.flatnonzero(tree.parent[: tree.n] == 0)[0])
+    assert tree.child_with(0, tree.face[child], tree.s_start[child], tree.inputs[child]) == child
+    assert tree.child_with(0, tree.face[child], tree.s_start[child], tree.inputs[child] * 0.5) is None
