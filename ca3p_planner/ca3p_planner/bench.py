@@ -40,10 +40,10 @@ FAIL_TIME, FAIL_LENGTH = 130.0, 2.0
 
 EPILOG = """\
 DIR/results.json: {"machine": {cpu, cores, python, numpy, platform}, "caps": {time_limit_s, max_nodes,
-  goal_bias, switch_penalty_m}, "jobs": J, "seed": S, "trials": [{scene, planner, trial, seed, success, planned,
-  validated (true/false, null without a validator), violations, planning_time_s, path_length_m, nodes, face_switches,
-  obstacles_moved, max_obstacle_displacement_m, final_position_error_m, final_angle_error_rad, failure
-  (null, "timeout", "no_path", "invalid_plan: KIND ...", "error: ...")}, ...]}
+  goal_bias, switch_penalty_m, switch_in_contact}, "jobs": J, "seed": S, "trials": [{scene, planner, trial, seed,
+  success, planned, validated (true/false, null without a validator), violations, planning_time_s, path_length_m,
+  nodes, face_switches, obstacles_moved, max_obstacle_displacement_m, final_position_error_m, final_angle_error_rad,
+  failure (null, "timeout", "no_path", "invalid_plan: KIND ...", "error: ...")}, ...]}
 DIR/table.md: Table I layout, ours beside the paper's. DIR/boxplots.png: Fig. 7 layout (failures drawn at
 130 s / 2.0 m). Trial i of every scene and planner uses seed S + i.
 """
@@ -78,7 +78,8 @@ def run_trial(task: dict) -> dict:
     try:
         scene = load_scene(task["scene"])
         options = PlannerOptions(time_limit=task["time_limit"], max_nodes=task["max_nodes"], seed=task["seed"],
-                                 switch_penalty=task["switch_penalty"])
+                                 switch_penalty=task["switch_penalty"],
+                                 switch_in_contact=task.get("switch_in_contact", True))
         result = plan(scene, task["planner"], options, t0=t0)
     except Exception as exc:  # a broken trial is recorded, not fatal to the benchmark
         rec.update(failure=f"error: {type(exc).__name__}: {exc}", planning_time_s=time.perf_counter() - t0)
@@ -98,7 +99,7 @@ def run_trial(task: dict) -> dict:
     except ImportError:
         rec["success"] = True
         return rec
-    report = validate_plan(result.plan, scene)
+    report = validate_plan(result.plan, scene, switch_in_contact=task.get("switch_in_contact", True))
     rec["validated"] = bool(report.ok)
     rec["violations"] = len(report.violations)
     rec["success"] = bool(report.ok)
@@ -155,7 +156,8 @@ def write_table(trials: list[dict], scenes: list[str], planners: list[str], path
 
     lines = ["# Planning benchmark (Table I layout)", "",
              f"Caps: {caps['time_limit_s']} s wall clock, {caps['max_nodes']} nodes; CA3P switch penalty "
-             f"{caps.get('switch_penalty_m', PlannerOptions.switch_penalty)} m; success = validated plan. "
+             f"{caps.get('switch_penalty_m', PlannerOptions.switch_penalty)} m; face switches in contact "
+             f"{'allowed' if caps.get('switch_in_contact', True) else 'forbidden'}; success = validated plan. "
              "Ours first, the paper's Table I in brackets (i7-12700). Time: mean±std (median), s; length: m.", "",
              head.rstrip("\n")]
     for what, label in (("success", "Success"), ("planned", "Plans found (before validation)"),
@@ -218,6 +220,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-nodes", type=int, default=1500, help="tree node cap per trial (default 1500)")
     p.add_argument("--switch-penalty", type=float, default=PlannerOptions.switch_penalty, metavar="M",
                    help="CA3P's face-switch penalty in the nearest query, m (default %(default)s; the paper: 0)")
+    p.add_argument("--no-switch-in-contact", action="store_true",
+                   help="the authors' rule: no face switch while the target touches an obstacle "
+                        "(default: allowed where the rod fits)")
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     return p
@@ -244,10 +249,11 @@ def main(argv=None) -> int:
         return 2
     args.out.mkdir(parents=True, exist_ok=True)
     tasks = [{"scene": s, "planner": p, "trial": i, "seed": args.seed + i, "time_limit": args.time_limit,
-              "max_nodes": args.max_nodes, "switch_penalty": args.switch_penalty}
+              "max_nodes": args.max_nodes, "switch_penalty": args.switch_penalty,
+              "switch_in_contact": not args.no_switch_in_contact}
              for p in args.planner for s in args.scene for i in range(args.trials)]
     caps = {"time_limit_s": args.time_limit, "max_nodes": args.max_nodes, "goal_bias": 0.1,
-            "switch_penalty_m": args.switch_penalty}
+            "switch_penalty_m": args.switch_penalty, "switch_in_contact": not args.no_switch_in_contact}
     machine = machine_info()
     print(f"ca3p-bench: {len(tasks)} trials on {machine['cpu']} ({machine['cores']} cores), {args.jobs} jobs, "
           f"python {machine['python']}, numpy {machine['numpy']}", file=sys.stderr)

@@ -54,6 +54,9 @@ FALLBACK_RATIOS = np.array([0.0, -0.5, 0.5, -1.0, 1.0])
 FALLBACK_TRIES = 3
 #: Goal samples look at this many best-scoring candidates for a path clear of fixed obstacles.
 GOAL_CANDIDATES = 12
+#: A face switch needs room for the rod this far (m) out from the new face's midpoint too: the controller lowers
+#: the rod 4 mm short of the contact and closes in from there.
+SWITCH_APPROACH = 0.005
 #: Gap (m) a path must keep from every obstacle to be followed from a new node without a goal sample.
 CLEAR_GAP = 0.003
 #: Nodes this close (m, rad) to a goal-extension start are not tried again on the same face.
@@ -359,16 +362,17 @@ class CA3P:
     # -- helpers -----------------------------------------------------------------------------------
     def _add_node(self, pose, face, s_start, s, parent, inputs, obstacles) -> int:
         """Store a node with its reachable-set vertices and the faces it may push on: its own face, and every
-        face where the rod fits unless the target touches an obstacle (no face switch in contact). The root is
-        exempt: the rod is not on the target yet (a replan starts after the controller lifted it away), so
-        choosing its first face is an approach, not a switch; a root in contact otherwise had one face only."""
+        face where the rod fits with SWITCH_APPROACH of room to come down. Under the authors' rule
+        (``options.switch_in_contact=False``) a node where the target touches an obstacle keeps its own face
+        only; the root is exempt: the rod is not on the target yet (a replan starts after the controller lifted
+        it away), so choosing its first face is an approach, not a switch."""
         touching = bool(self.model.target_touches_obstacle(pose, obstacles))
         ok = np.zeros(self.body.n_faces, dtype=bool)
         ok[face] = True
-        if not touching or parent < 0:
+        if not touching or parent < 0 or self.options.switch_in_contact:
             for f in range(self.body.n_faces):
                 if f != face:
-                    ok[f] = bool(self.model.rod_fits(pose, obstacles, f, 0.0))
+                    ok[f] = bool(self.model.rod_fits(pose, obstacles, f, 0.0, approach=SWITCH_APPROACH))
         reach, end, rod = self.reach.vertices(pose, face, s)
         ray_ok = ok[:, None] & self.checker.valid_mask(end, rod)
         i = self.tree.add(pose, face, s_start, s, parent, inputs, obstacles, touching, ok, reach, ray_ok,

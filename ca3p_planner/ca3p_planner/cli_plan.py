@@ -45,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--max-nodes", type=int, default=1500, help="tree node cap (default 1500)")
     p.add_argument("--switch-penalty", type=float, default=PlannerOptions.switch_penalty, metavar="M",
                    help="CA3P's face-switch penalty in the nearest query, m (default %(default)s; the paper: 0)")
+    p.add_argument("--no-switch-in-contact", action="store_true",
+                   help="the authors' rule: no face switch while the target touches an obstacle "
+                        "(default: allowed where the rod fits)")
     p.add_argument("--start", type=float, nargs=3, metavar=("X", "Y", "THETA"),
                    help="target start pose in world (m, m, rad); default: the scene's target pose")
     p.add_argument("--goal", type=float, nargs=3, metavar=("X", "Y", "THETA"),
@@ -60,7 +63,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         options = PlannerOptions(time_limit=args.time_limit, max_nodes=args.max_nodes, seed=args.seed,
-                                 switch_penalty=args.switch_penalty)
+                                 switch_penalty=args.switch_penalty, switch_in_contact=not args.no_switch_in_contact)
     except ValueError as exc:
         print(f"ca3p-plan: {exc}", file=sys.stderr)
         return 2

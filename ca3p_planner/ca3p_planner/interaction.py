@@ -137,10 +137,18 @@ class InteractionModel:
         close = -depth < gap  # only these can be closer than gap: their exact distance decides
         return bool(np.any(close) and np.any(col.separation_distance(poly, polys[close]) < gap))
 
-    def rod_fits(self, target_pose, obstacle_poses, face, s) -> bool:
-        """True when the rod disc at ``(face, s)`` overlaps no obstacle and lies inside the workspace."""
+    def rod_fits(self, target_pose, obstacle_poses, face, s, approach: float = 0.0) -> bool:
+        """True when the rod disc at ``(face, s)`` overlaps no obstacle and lies inside the workspace, and so does
+        the disc ``approach`` m further out along the face's outward normal (where the rod comes down before it
+        closes in on a new face)."""
         tp, op = self._check_inputs(target_pose, obstacle_poses, face)
-        return self._rod_problem(self.target.rod_position(tp, int(face), float(s)), op) is None
+        rod = self.target.rod_position(tp, int(face), float(s))
+        if self._rod_problem(rod, op) is not None:
+            return False
+        if approach > 0.0:
+            out = -(_rot(tp[2]) @ self.target.faces[int(face)].normal_in)
+            return self._rod_problem(rod + approach * out, op) is None
+        return True
 
     def target_pose_valid(self, target_pose, obstacle_poses) -> str | None:
         """Why the target cannot be at ``target_pose`` (``'workspace'``, ``'fixed_contact'``, ``'overlap'``)."""

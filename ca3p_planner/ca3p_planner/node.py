@@ -60,6 +60,9 @@ class PlannerNode(Node):
         p("switch_penalty", ServiceSettings.switch_penalty,
           _float(0.0, 1.0, "CA3P: a face switch must bring the nearest reachable point this much closer to the "
                            "sample than staying, m (the paper: 0)"))
+        p("switch_in_contact", ServiceSettings.switch_in_contact, ParameterDescriptor(
+            description="CA3P: the pusher may switch faces while the target touches an obstacle, where the rod fits "
+                        "(false: the authors' rule)"))
         p("seed", -1, _int(-1, 2**31 - 1, "random seed of the planner (request k uses seed + k - 1); "
                                           "-1 = a fresh seed per request"))
         p("position_tolerance", 0.0, _float(0.0, 1.0, "default goal position tolerance, m (0 = the scene's); "
@@ -79,7 +82,7 @@ class PlannerNode(Node):
         settings = ServiceSettings(
             planner=str(g("planner").value), time_limit_s=float(g("time_limit").value),
             max_nodes=int(g("max_nodes").value), seed=None if seed < 0 else seed,
-            switch_penalty=float(g("switch_penalty").value),
+            switch_penalty=float(g("switch_penalty").value), switch_in_contact=bool(g("switch_in_contact").value),
             position_tolerance=float(g("position_tolerance").value), angle_tolerance=float(g("angle_tolerance").value),
             use_file_poses=bool(g("use_file_poses").value), target_stale_s=float(g("target_stale_s").value),
             obstacle_stale_s=float(g("obstacle_stale_s").value),
@@ -99,7 +102,7 @@ class PlannerNode(Node):
                                f"time limit {settings.time_limit_s} s")
 
     _SETTINGS = {"planner": "planner", "time_limit": "time_limit_s", "max_nodes": "max_nodes", "seed": "seed",
-                 "switch_penalty": "switch_penalty",
+                 "switch_penalty": "switch_penalty", "switch_in_contact": "switch_in_contact",
                  "position_tolerance": "position_tolerance", "angle_tolerance": "angle_tolerance",
                  "use_file_poses": "use_file_poses", "target_stale_s": "target_stale_s",
                  "obstacle_stale_s": "obstacle_stale_s", "start_workspace_tolerance": "start_workspace_tolerance"}

@@ -54,7 +54,7 @@ def save_tree_png(tree: Tree, scene: Scene, path, plan: Plan | None = None, titl
     """Draw a search ``tree`` over ``scene`` (bodies at their start poses) and write a PNG to ``path``.
 
     Grey lines: the edges (target centre, parent to child); dots: the nodes, red where the target touches an
-    obstacle (no face switch there), blue where it is free; red line: ``plan``'s centre path when given.
+    obstacle, blue where it is free; red line: ``plan``'s centre path when given.
     """
     n = tree.n
     fig, ax = plt.subplots(figsize=(6, 6), dpi=120)

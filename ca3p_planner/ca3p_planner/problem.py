@@ -42,6 +42,9 @@ class PlannerOptions:
     makes switches free (0); the default 0.01 about halves the face switches of a plan (each costs the closed loop
     a lift, a move and an approach). ca3p-bench on paper_scene1, 30 trials (14 Dec): 20/30 validated, 5.4 switches
     and 0.73 m per plan with 0.01; 22/30, 9.1 switches and 0.80 m with 0 (see the README's benchmark section).
+    ``switch_in_contact`` (CA3P and CA3P-s): whether the pusher may switch faces while the target touches an
+    obstacle. Quasi-statically nothing moves while the rod is off the target, so it may (default), wherever the
+    rod fits at the new face; False is the authors' rule (REFERENCE.md section 2).
     """
 
     time_limit: float = 50.0
@@ -50,6 +53,7 @@ class PlannerOptions:
     seed: int | None = None
     goal_extend_steps: int = 60
     switch_penalty: float = 0.01
+    switch_in_contact: bool = True
 
     def __post_init__(self):
         for name in ("time_limit", "goal_bias", "switch_penalty"):
@@ -58,6 +62,8 @@ class PlannerOptions:
                 raise ValueError(f"PlannerOptions.{name} must be a finite number >= 0, got {v!r}")
         if self.goal_bias > 1:
             raise ValueError(f"PlannerOptions.goal_bias must be <= 1, got {self.goal_bias!r}")
+        if not isinstance(self.switch_in_contact, bool):
+            raise ValueError(f"PlannerOptions.switch_in_contact must be a bool, got {self.switch_in_contact!r}")
         if not isinstance(self.max_nodes, int) or self.max_nodes < 1:
             raise ValueError(f"PlannerOptions.max_nodes must be an integer >= 1, got {self.max_nodes!r}")
 

@@ -45,6 +45,7 @@ class ServiceSettings:
     #: reproducible, and a request retried after a failure (same start) is not doomed to the same search
     seed: int | None = None
     switch_penalty: float = PlannerOptions.switch_penalty  # m; CA3P's face-switch penalty (PlannerOptions)
+    switch_in_contact: bool = PlannerOptions.switch_in_contact  # face switches while the target touches an obstacle
     position_tolerance: float = 0.0  # m; 0 = the scene's goal.tolerance.position
     angle_tolerance: float = 0.0  # rad; 0 = the scene's goal.tolerance.angle
     use_file_poses: bool = True  # the file's poses stand in until the first scene message
@@ -194,7 +195,7 @@ class PlanningService:
             make_problem(scene, start, goal, tol)  # fail fast, in this process, on invalid input
             s = self.settings
             options = PlannerOptions(time_limit=s.time_limit_s, max_nodes=s.max_nodes, switch_penalty=s.switch_penalty,
-                                     seed=request_seed(s.seed, request_id))
+                                     switch_in_contact=s.switch_in_contact, seed=request_seed(s.seed, request_id))
             result = self._submit(scene, s.planner, options, start, goal, tol)
             if result.plan is None:
                 if result.code is PlanCode.TIMEOUT:

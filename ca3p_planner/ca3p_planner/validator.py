@@ -39,10 +39,13 @@ Violation kinds (stable strings; ``step`` is the index of the step whose input o
 - ``limit_exceeded``: ``|slide_rate| > 0.15 m/s``, ``|contact_offset| > half face - 0.005 m``,
   ``step_time != 0.05 s``.
 - ``bad_time``: step times that do not advance by ``step_time`` (at least ``step_time`` around face switches).
-- ``face_switch_in_contact``: a face switch while the target is within 0.002 m of an obstacle.
+- ``face_switch_in_contact``: only with ``switch_in_contact=False`` (the authors' rule, ``--no-switch-in-contact``):
+  a face switch while the target is within 0.002 m of an obstacle. By default a switch in contact is valid:
+  nothing moves while the rod is off the target (quasi-static), and the rod must fit at the new face like at
+  every step (``rod_collision``).
 - ``face_switch_flag``: ``face_switch`` not set exactly where the face changes.
 
-Command line: ``ca3p-validate PLAN.json [--scene NAME|FILE] [--json]``; exit status 0 valid,
+Command line: ``ca3p-validate PLAN.json [--scene NAME|FILE] [--no-switch-in-contact] [--json]``; exit status 0 valid,
 1 violations, 2 unreadable scene.
 """
 
@@ -135,8 +138,9 @@ def _structure_problems(d: dict, scene: Scene) -> tuple[list[Violation], Plan | 
     return bad, (None if bad else plan)
 
 
-def validate_plan(plan: Plan | dict, scene: Scene) -> ValidationReport:
-    """Check ``plan`` against ``scene`` with the independent step model; never raises on a bad plan."""
+def validate_plan(plan: Plan | dict, scene: Scene, switch_in_contact: bool = True) -> ValidationReport:
+    """Check ``plan`` against ``scene`` with the independent step model; never raises on a bad plan.
+    ``switch_in_contact=False``: face switches while the target touches an obstacle are violations."""
     d = plan.to_dict() if isinstance(plan, Plan) else plan
     problems, parsed = _structure_problems(d, scene)
     info = {"scene": str(d.get("scene", "")) if isinstance(d, dict) else "",
@@ -144,10 +148,10 @@ def validate_plan(plan: Plan | dict, scene: Scene) -> ValidationReport:
             "steps": len(parsed.steps) if parsed else 0}
     if parsed is None:
         return _report(problems, **info)
-    return _report(PlanChecker(parsed, scene).run(), **info)
+    return _report(PlanChecker(parsed, scene, switch_in_contact).run(), **info)
 
 
-def validate_file(plan_path: str | Path, scene: Scene | str | Path) -> ValidationReport:
+def validate_file(plan_path: str | Path, scene: Scene | str | Path, switch_in_contact: bool = True) -> ValidationReport:
     """Read a plan file and validate it; ``scene`` is a Scene, a shipped scene name or a scene file.
 
     Raises ``SceneError`` only when the scene itself cannot be read; a bad plan file is a violation.
@@ -158,7 +162,7 @@ def validate_file(plan_path: str | Path, scene: Scene | str | Path) -> Validatio
         d = json.loads(Path(plan_path).read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         return _report([Violation(-1, "malformed", f"cannot read {plan_path}: {exc}")], scene=scene.name)
-    return validate_plan(d, scene)
+    return validate_plan(d, scene, switch_in_contact)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -167,6 +171,8 @@ def main(argv: list[str] | None = None) -> int:
                                  "against a scene with the full two-way step model (docs/step_model.md).")
     ap.add_argument("plan", help="plan JSON file (ca3p-plan/1)")
     ap.add_argument("--scene", help="shipped scene name or scene file (default: the plan's 'scene' field)")
+    ap.add_argument("--no-switch-in-contact", action="store_true",
+                    help="the authors' rule: a face switch while the target touches an obstacle is a violation")
     ap.add_argument("--json", action="store_true", help="print the report as JSON")
     args = ap.parse_args(argv)
     scene_arg = args.scene
@@ -181,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, OSError) as exc:
         print(f"ca3p-validate: {exc}", file=sys.stderr)
         return 2
-    report = validate_file(args.plan, scene)
+    report = validate_file(args.plan, scene, switch_in_contact=not args.no_switch_in_contact)
     print(json.dumps(report.to_dict(), indent=1) if args.json else report.summary())
     return 0 if report.ok else 1
 

@@ -235,3 +235,14 @@ def test_the_swept_check_tests_the_obstacle_pairs_a_step_moves():
     wall = [((0.04, 0.04), (0.08, 0.40, 0.0)), ((0.004, 0.1), (0.13, 0.40, 0.0), FIXED)]
     assert _sweep(wall, [[0.02, 0.0, 0.0], [0.0, 0.0, 0.0]])  # the box ends 8 mm short of the wall
     assert not _sweep(wall, [[0.10, 0.0, 0.0], [0.0, 0.0, 0.0]])  # ends beyond it: through it on the way
+
+
+def test_a_face_switch_needs_room_for_the_rod_to_come_down_short_of_the_face():
+    """The rod disc behind the back face (centred) reaches x = 0.200; a box ending 3 mm further back leaves it
+    room at the contact, but not 5 mm further out, where the rod comes down before it closes in."""
+    box = ((0.04, 0.04), (0.197 - 0.02, 0.1, 0.0))
+    model = InteractionModel(make_scene([box]))
+    tp, op = np.array(model.scene.target.pose), model.initial_obstacle_poses()
+    assert model.rod_fits(tp, op, BACK, 0.0)
+    assert model.rod_fits(tp, op, BACK, 0.0, approach=0.002)
+    assert not model.rod_fits(tp, op, BACK, 0.0, approach=0.005)

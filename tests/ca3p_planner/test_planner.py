@@ -209,3 +209,38 @@ def test_a_step_already_in_the_tree_is_not_added_again():
     child = int(np.flatnonzero(tree.parent[: tree.n] == 0)[0])
     assert tree.child_with(0, tree.face[child], tree.s_start[child], tree.inputs[child]) == child
     assert tree.child_with(0, tree.face[child], tree.s_start[child], tree.inputs[child] * 0.5) is None
+
+
+def _switches_in_contact(the_plan, scene) -> list[int]:
+    from ca3p_planner.interaction import InteractionModel
+
+    model = InteractionModel(scene)
+    out = []
+    for k, st in enumerate(the_plan.steps):
+        if st.face_switch:
+            op = np.array([st.obstacles.get(b.name, b.pose) for b in scene.obstacles], float)
+            if model.target_touches_obstacle(np.array(st.pose), op):
+                out.append(k)
+    return out
+
+
+def test_face_switches_while_the_target_touches_an_obstacle_follow_the_option():
+    """By default the rod may switch faces while the target touches an obstacle (nothing moves while it is off
+    the target); the validator accepts that plan and flags it only under the authors' rule, which
+    ``switch_in_contact=False`` applies to the search: a touching node (other than the root) keeps its face."""
+    scene = load_scene("paper_scene1")
+    result = plan(scene, "ca3p", PlannerOptions(seed=3, time_limit=60.0))
+    assert result.plan is not None
+    assert _switches_in_contact(result.plan, scene)
+    assert validate_plan(result.plan, scene).ok
+    strict = validate_plan(result.plan, scene, switch_in_contact=False)
+    assert "face_switch_in_contact" in strict.kinds
+    authors = plan(scene, "ca3p", PlannerOptions(seed=3, max_nodes=300, time_limit=60.0, switch_in_contact=False),
+                   keep_tree=True)
+    t = authors.tree
+    touching = np.flatnonzero(t.touching[: t.n] & (t.parent[: t.n] >= 0))
+    assert len(touching) > 20
+    assert np.all(t.face_ok[touching].sum(axis=1) == 1)
+    assert np.all(t.face_ok[touching, t.face[touching]])
+    if authors.plan is not None:
+        assert not _switches_in_contact(authors.plan, scene)

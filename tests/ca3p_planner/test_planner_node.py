@@ -341,13 +341,14 @@ def test_each_request_gets_its_own_seed_so_a_retry_is_not_the_same_search():
 
 def test_ctrl_c_while_a_plan_is_being_computed_ends_the_node_cleanly(ros, tmp_path):
     """The worker is ended with the node; the request in flight gets no reply into a destroyed node."""
-    scene = load_scene("paper_scene1")  # its plans take tens of seconds: the request is still running
+    scene = load_scene("paper_scene1")
     with ProcessGroup(log_dir=tmp_path) as group:
-        planner = _planner(group, "scene_file:=paper_scene1", "seed:=1", "time_limit:=60.0")
+        planner = _planner(group, "scene_file:=paper_scene1", "seed:=1", "time_limit:=60.0", "max_nodes:=1000000")
         client = Client(scene)
         try:
             assert client.client.wait_for_service(timeout_sec=20.0)
-            future = client.client.call_async(make_plan_request(scene.goal.pose))
+            # a 10 um goal tolerance: the search runs until its 60 s limit, so the request is still in flight
+            future = client.client.call_async(make_plan_request(scene.goal.pose, tolerance=1e-5))
             time.sleep(3.0)
             assert not future.done(), "the plan came too fast to test a stop while planning"
             assert planner.stop() == 0 and not planner.killed, group.logs()
@@ -372,13 +373,15 @@ def test_a_search_that_cannot_grow_says_so_at_once_instead_of_waiting_for_the_ti
     poses = {"target": (0.24050, 0.46099, 1.58513), "box_1": (0.10000, 0.25000, 1.88514),
              "box_2": (0.22538, 0.53077, 1.58514), "box_3": (0.40000, 0.25000, 1.88494)}
     grown = grown_workspace(scene.with_poses(poses), poses["target"], ServiceSettings().start_workspace_tolerance)
-    stuck = plan(grown, "ca3p", PlannerOptions(seed=1, time_limit=20.0))
+    # under the authors' rule (no face switch in contact; the default allows them, and then this seed finds a plan)
+    stuck = plan(grown, "ca3p", PlannerOptions(seed=1, time_limit=20.0, switch_in_contact=False))
     assert stuck.plan is None and stuck.code is PlanCode.NO_PATH
     assert stuck.stats["stop_reason"] == "exhausted" and stuck.stats["planning_time_s"] < 5.0
     assert stuck.stats["nodes"] < 10
-    found = plan(grown, "ca3p", PlannerOptions(seed=0, time_limit=20.0))
+    found = plan(grown, "ca3p", PlannerOptions(seed=0, time_limit=20.0, switch_in_contact=False))
     assert found.plan is not None, found.stats
-    service = PlanningService(scene, ServiceSettings(seed=1, time_limit_s=20.0))
+    assert plan(grown, "ca3p", PlannerOptions(seed=1, time_limit=20.0)).plan is not None
+    service = PlanningService(scene, ServiceSettings(seed=1, time_limit_s=20.0, switch_in_contact=False))
     try:
         service.update(poses, {name: 0.0 for name in poses})
         out = service.handle(service.next_request_id(), None, tuple(scene.goal.pose), 0.0, 0.0)

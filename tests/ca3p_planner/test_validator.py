@@ -218,13 +218,16 @@ def test_face_switch_rules(scene, good_plan):
     st.rod = tuple(vg.rod_axis(scene.target.shape.vertices, st.pose, 1, 0.0))
     kinds = {(x.step, x.kind) for x in v.validate_plan(plan, scene).violations}
     assert (10, "face_switch_flag") in kinds and (11, "face_switch_flag") in kinds
-    # a switch while touching an obstacle
+    # a switch while touching an obstacle: valid by default (nothing moves while the rod is off the target),
+    # a violation under the authors' rule
     sc, hp = head_on_case()
     hp = copy.deepcopy(hp)
     st = hp.steps[3]
     st.face, st.contact_offset, st.face_switch, st.f_n = 1, 0.0, True, 0.0
     st.rod = tuple(vg.rod_axis(sc.target.shape.vertices, st.pose, 1, 0.0))
-    assert (3, "face_switch_in_contact") in {(x.step, x.kind) for x in v.validate_plan(hp, sc).violations}
+    assert "face_switch_in_contact" not in v.validate_plan(hp, sc).kinds
+    strict = v.validate_plan(hp, sc, switch_in_contact=False)
+    assert (3, "face_switch_in_contact") in {(x.step, x.kind) for x in strict.violations}
 
 
 def head_on_case(n=8):

@@ -41,8 +41,9 @@ class Violation:
 class PlanChecker:
     """Runs every check of a structurally sound plan (``ca3p_msgs_py.plan.Plan``) against ``scene``."""
 
-    def __init__(self, plan, scene):
+    def __init__(self, plan, scene, switch_in_contact: bool = True):
         self.plan, self.scene = plan, scene
+        self.switch_in_contact = bool(switch_in_contact)
         self.steps = plan.steps
         self.bodies: list[ModelBody] = bodies_from_scene(scene)
         self.names = [b.name for b in scene.obstacles]
@@ -164,6 +165,8 @@ class PlanChecker:
         if abs(b.contact_offset) > EXACT:
             self.add(k + 1, "slide_mismatch", f"after a face switch the contact must start at the face midpoint, "
                      f"got offset {b.contact_offset:.6g} m")
+        if self.switch_in_contact:
+            return
         target = self.bodies[0].polygon(b.pose)
         poses = self.poses_at(k + 1)
         for i, body in enumerate(self.bodies[1:], start=1):
