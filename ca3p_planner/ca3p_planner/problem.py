@@ -40,8 +40,9 @@ class PlannerOptions:
     extension may take towards the goal. ``switch_penalty`` (m, CA3P and CA3P-s): a face switch must bring the
     nearest reachable point this much closer to the sample than staying on the node's face. The paper's metric
     makes switches free (0); the default 0.01 about halves the face switches of a plan (each costs the closed loop
-    a lift, a move and an approach). ca3p-bench on paper_scene1, 30 trials (14 Dec): 20/30 validated, 5.4 switches
-    and 0.73 m per plan with 0.01; 22/30, 9.1 switches and 0.80 m with 0 (see the README's benchmark section).
+    a lift, a move and an approach). ca3p-bench on paper_scene1, 30 trials (13-14 Dec, under the authors' rule of no
+    switch in contact): 20/30 validated, 5.4 switches and 0.73 m per plan with 0.01; 22/30, 9.1 switches and 0.80 m
+    with 0 (see the README's benchmark section).
     ``switch_in_contact`` (CA3P and CA3P-s): whether the pusher may switch faces while the target touches an
     obstacle. Quasi-statically nothing moves while the rod is off the target, so it may (default), wherever the
     rod fits at the new face; False is the authors' rule (REFERENCE.md section 2).
