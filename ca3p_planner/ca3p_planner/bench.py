@@ -79,7 +79,7 @@ def run_trial(task: dict) -> dict:
         scene = load_scene(task["scene"])
         options = PlannerOptions(time_limit=task["time_limit"], max_nodes=task["max_nodes"], seed=task["seed"],
                                  switch_penalty=task["switch_penalty"],
-                                 switch_in_contact=task.get("switch_in_contact", True))
+                                 switch_in_contact=task["switch_in_contact"])
         result = plan(scene, task["planner"], options, t0=t0)
     except Exception as exc:  # a broken trial is recorded, not fatal to the benchmark
         rec.update(failure=f"error: {type(exc).__name__}: {exc}", planning_time_s=time.perf_counter() - t0)
@@ -99,7 +99,7 @@ def run_trial(task: dict) -> dict:
     except ImportError:
         rec["success"] = True
         return rec
-    report = validate_plan(result.plan, scene, switch_in_contact=task.get("switch_in_contact", True))
+    report = validate_plan(result.plan, scene, switch_in_contact=task["switch_in_contact"])
     rec["validated"] = bool(report.ok)
     rec["violations"] = len(report.violations)
     rec["success"] = bool(report.ok)

@@ -38,7 +38,7 @@ class Tree:
     def child_with(self, parent: int, face: int, s_start: float, inputs) -> int | None:
         """The child of ``parent`` reached by exactly this step (face, start offset, ``(f_n, f_t, slide_rate)``),
         or None. The model is deterministic: the same step from the same node gives the same node again."""
-        return self._children.get((int(parent), int(face), float(s_start), *(float(v) for v in inputs)))
+        return self._children.get(_step_key(parent, face, s_start, inputs))
 
     @property
     def full(self) -> bool:
@@ -64,7 +64,7 @@ class Tree:
         self.ray_ok[i] = ray_ok
         self.depth[i] = 0 if parent < 0 else self.depth[parent] + 1
         if parent >= 0:
-            self._children.setdefault((int(parent), int(face), float(s_start), *(float(v) for v in inputs)), i)
+            self._children.setdefault(_step_key(parent, face, s_start, inputs), i)
         self.n += 1
         return i
 
@@ -75,3 +75,7 @@ class Tree:
             out.append(int(i))
             i = int(self.parent[i])
         return out[::-1]
+
+
+def _step_key(parent, face, s_start, inputs) -> tuple:
+    return (int(parent), int(face), float(s_start), *(float(v) for v in inputs))
