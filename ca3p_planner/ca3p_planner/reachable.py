@@ -148,7 +148,7 @@ class ReachableSets:
         delta = wrapped_diff(end, pose)
         diff = wrapped_diff(np.asarray(q, float), pose)
         num = delta @ (self.w2 * diff)
-        den = np.einsum("kc,kc,c->k", delta, delta, self.w2) + 1e-18
+        den = self.ray_norms(delta)
         alpha = np.clip(num / den, MIN_STEP_ALPHA, 1.0)
         j = int(np.argmin(diff @ (self.w2 * diff) - 2 * alpha * num + alpha**2 * den))
         a = float(alpha[j])
