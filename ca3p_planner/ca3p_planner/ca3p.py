@@ -209,21 +209,39 @@ class CA3P:
         length = self._goal_lengths(n)
         score = COST_WEIGHT * self.cost[:n, None] + length + SWITCH_COST * (faces[None, :] != t.face[:n, None])
         score = np.where(allowed, score, np.inf)
-        order = np.argsort(score, axis=None)[:GOAL_CANDIDATES]
-        for flat in order:
+        candidates, ruled_out = self._goal_candidates(score)
+        if not candidates:
+            return None
+        nodes, faces = np.array(candidates).T
+        poses, owner = self.steer.sample_poses(t.pose[nodes], faces, self.goal)
+        clear = np.flatnonzero(self.checker.clear_paths(poses, owner, faces))
+        tried = len(candidates) if not len(clear) else int(clear[0]) + 1  # the ones tried up to the first clear one
+        for (node, face), close in zip(candidates[:tried], ruled_out[:tried]):
+            self.goal_tried[:n, face] |= close
+            self.goal_tried[node, face] = True
+        return self.follow_dubins(*candidates[tried - 1]) if len(clear) else None
+
+    def _goal_candidates(self, score) -> tuple[list[tuple[int, int]], list[np.ndarray]]:
+        """The (node, face) pairs a goal sample tries, best ``score (n, F)`` first: up to GOAL_CANDIDATES of the
+        best finite scores, skipping pairs already tried. Trying a pair rules out the same face from the nodes
+        close to it (TRIED_RADIUS, TRIED_ANGLE), which can skip later pairs; returns the pairs and, per pair,
+        the nodes it rules out ``(n,)``. Only the pairs tried (up to the first clear path) mark ``goal_tried``."""
+        t, n = self.tree, self.tree.n
+        tried = self.goal_tried[:n].copy()
+        candidates, ruled_out = [], []
+        for flat in np.argsort(score, axis=None)[:GOAL_CANDIDATES]:
             if not np.isfinite(score.flat[flat]):
                 break
             node, face = (int(v) for v in np.unravel_index(int(flat), score.shape))
-            if self.goal_tried[node, face]:
+            if tried[node, face]:
                 continue
-            # an attempt rules out the attempts from its neighbourhood too
             d = wrapped_diff(t.pose[:n], t.pose[node])
             close = (np.hypot(d[:, 0], d[:, 1]) < TRIED_RADIUS) & (np.abs(d[:, 2]) < TRIED_ANGLE)
-            self.goal_tried[:n, face] |= close
-            self.goal_tried[node, face] = True
-            if self.checker.clear(self.steer.sample_poses(t.pose[node], face, self.goal), face):
-                return self.follow_dubins(node, face)
-        return None
+            tried[:, face] |= close
+            tried[node, face] = True
+            candidates.append((node, face))
+            ruled_out.append(close)
+        return candidates, ruled_out
 
     def _goal_starts(self) -> np.ndarray:
         """(node, face) pairs a goal-directed extension may still start from: ``(n, F)`` booleans."""
@@ -239,13 +257,15 @@ class CA3P:
             length = self._goal_lengths(node + 1)[node, faces]
             length[faces == t.face[node]] = -1.0
             faces = faces[np.argsort(length)[:2]]
-        for face in faces:
-            face = int(face)
-            poses = self.steer.sample_poses(t.pose[node], face, self.goal)
-            if self.checker.clear(poses, face, t.obstacles[node], gap=CLEAR_GAP):
-                self.goal_tried[node, face] = True
-                return self.follow_dubins(node, face)
-        return None
+        if not len(faces):
+            return None
+        poses, owner = self.steer.sample_poses(np.repeat(t.pose[node: node + 1], len(faces), 0), faces, self.goal)
+        clear = np.flatnonzero(self.checker.clear_paths(poses, owner, faces, t.obstacles[node], gap=CLEAR_GAP))
+        if not len(clear):
+            return None
+        face = int(faces[clear[0]])
+        self.goal_tried[node, face] = True
+        return self.follow_dubins(node, face)
 
     def follow_dubins(self, node: int, face: int) -> int | None:
         """Push along the flat output's Dubins path from ``node`` on ``face`` to the goal, one node per step."""

@@ -91,9 +91,16 @@ def shortest_length(q0, q1, rho: float) -> np.ndarray:
 
 def shortest_path(q0, q1, rho: float) -> tuple[str, np.ndarray]:
     """The shortest word and its three segment lengths (m) from pose ``q0`` to ``q1``."""
-    lengths = word_lengths(q0, q1, rho)
-    k = int(np.argmin(lengths.sum(-1)))
-    return WORDS[k], lengths[k]
+    words, lengths = shortest_paths(q0, q1, rho)
+    return words[0], lengths[0]
+
+
+def shortest_paths(q0, q1, rho) -> tuple[list[str], np.ndarray]:
+    """:func:`shortest_path` of each pose in ``q0 (..., 3)`` (flattened, broadcast with ``q1`` and ``rho``):
+    the words and their segment lengths ``(N, 3)`` (m)."""
+    lengths = word_lengths(q0, q1, rho).reshape(-1, 6, 3)
+    k = np.argmin(lengths.sum(-1), axis=-1)
+    return [WORDS[i] for i in k], lengths[np.arange(len(k)), k]
 
 
 def advance(q, kind: str, length: float, rho: float) -> np.ndarray:

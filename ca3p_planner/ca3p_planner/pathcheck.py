@@ -104,14 +104,17 @@ class PathChecker:
                                  max_depth=FIXED_TOLERANCE, min_rod_gap=-FIXED_TOLERANCE)
         return ok.reshape(shape)
 
-    def clear(self, poses, face: int, obstacle_poses=None, gap: float = 0.0) -> bool:
-        """True when every pose passes :meth:`clear_mask`."""
-        return bool(self.clear_mask(poses, face, obstacle_poses, gap).all())
+    def clear_paths(self, poses, owner, faces, obstacle_poses=None, gap: float = 0.0) -> np.ndarray:
+        """Which paths of a batch pass :meth:`clear_mask` at every pose: ``poses (N, 3)`` of all paths, ``owner (N,)``
+        each pose's path, ``faces (C,)`` each path's face. Boolean ``(C,)``."""
+        faces = np.asarray(faces, int)
+        ok = self.clear_mask(poses, faces[owner], obstacle_poses, gap)
+        return np.bincount(owner[~ok], minlength=len(faces)) == 0
 
-    def clear_mask(self, poses, face: int, obstacle_poses=None, gap: float = 0.0) -> np.ndarray:
-        """Per pose ``(N, 3)``: the target (and the rod at ``face``'s midpoint) stays in the workspace and
-        keeps more than ``gap`` (m, SAT lower bound) from the fixed obstacles or, when ``obstacle_poses
-        (M, 3)`` (every scene obstacle, file order) is given, from every obstacle. Boolean ``(N,)``."""
+    def clear_mask(self, poses, face, obstacle_poses=None, gap: float = 0.0) -> np.ndarray:
+        """Per pose ``(N, 3)``: the target (and the rod at the midpoint of ``face``, one or ``(N,)``) stays in
+        the workspace and keeps more than ``gap`` (m, SAT lower bound) from the fixed obstacles or, when
+        ``obstacle_poses (M, 3)`` (every scene obstacle, file order) is given, from every obstacle. Boolean ``(N,)``."""
         poses = np.asarray(poses, float).reshape(-1, 3)
         poly = transform_many(self.target_vertices, poses)  # (N, K, 2)
         rod = self.body.rod_position(poses, face, 0.0)  # (N, 2)

@@ -63,13 +63,18 @@ class FlatSteer:
         y = flat[..., 1] - (sn * off[..., 0] + cs * off[..., 1])
         return self.body.body_pose(np.stack(np.broadcast_arrays(x, y, th), -1))
 
-    def sample_poses(self, pose, face: int, goal, ds: float = 0.01) -> np.ndarray:
-        """Target poses every ``ds`` (m of flat-output arc) along the Dubins path to ``goal``: ``(N, 3)``."""
-        q0 = self.flat_pose(np.asarray(pose, float), face)
-        q1 = self.flat_pose(np.asarray(goal, float), face)
-        rho = float(self.rho[face])
-        word, lengths = dubins.shortest_path(q0, q1, rho)
-        return self.pose_from_flat(dubins.sample_path(q0, word, lengths, rho, ds), face)
+    def sample_poses(self, poses, faces, goal, ds: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+        """Target poses every ``ds`` (m of flat-output arc) along the Dubins paths to ``goal`` from each of
+        ``poses (C, 3)`` pushing on ``faces (C,)``, in one batch: the poses of every path one after the other
+        ``(N, 3)``, and the index of each pose's path ``(N,)``."""
+        faces = np.asarray(faces, int)
+        q0 = self.flat_pose(np.asarray(poses, float), faces)
+        q1 = self.flat_pose(np.asarray(goal, float), faces)
+        words, lengths = dubins.shortest_paths(q0, q1, self.rho[faces])
+        paths = [dubins.sample_path(q, w, seg, float(self.rho[f]), ds)
+                 for q, w, seg, f in zip(q0, words, lengths, faces)]
+        owner = np.repeat(np.arange(len(paths)), [len(p) for p in paths])
+        return self.pose_from_flat(np.concatenate(paths), faces[owner]), owner
 
     def length(self, poses, face, goal) -> np.ndarray:
         """Dubins length (m) of the flat output from each pose to ``goal`` pushing on ``face``."""

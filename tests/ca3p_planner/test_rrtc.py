@@ -9,8 +9,10 @@ import pytest
 from ca3p_msgs_py.errors import PlanCode
 from ca3p_msgs_py.scene_io import load_scene
 from ca3p_planner.mechanics import PushedBody
+from ca3p_planner.pathcheck import PathChecker
 from ca3p_planner.planner import plan
 from ca3p_planner.problem import PlannerOptions
+from ca3p_planner.reachable import wrapped_diff
 from ca3p_planner.steer import FlatSteer
 from ca3p_planner.validator import validate_plan
 
@@ -49,6 +51,26 @@ def test_dubins_paths_end_at_the_goal():
         path = dubins.sample_path(q0, *dubins.shortest_path(q0, q1, 0.2), 0.2, 0.01)
         assert np.allclose(path[-1, :2], q1[:2], atol=1e-8)
         assert np.all(np.hypot(*np.diff(path[:, :2], axis=0).T) <= 0.01 + 1e-9)
+
+
+def test_batched_goal_paths_match_one_path_at_a_time():
+    """FlatSteer.sample_poses and PathChecker.clear_paths over a batch of starts and faces give, path by path,
+    what one path on its own gives: the same poses and the same verdict (CA3P checks its goal candidates so)."""
+    scene = load_scene("paper_scene0")
+    body = PushedBody.target_of(scene)
+    steer, checker = FlatSteer(body), PathChecker(scene, body)
+    goal = np.asarray(scene.goal.pose, float)
+    rng = np.random.default_rng(5)
+    starts = np.asarray(scene.target.pose, float) + rng.uniform([-0.1, 0.0, -0.5], [0.1, 0.05, 0.5], (12, 3))
+    faces = rng.integers(0, body.n_faces, 12)
+    poses, owner = steer.sample_poses(starts, faces, goal)
+    verdict = checker.clear_paths(poses, owner, faces)
+    assert 0 < verdict.sum() < len(verdict)  # some paths stay in the workspace and some do not
+    for k in range(len(starts)):
+        alone, _ = steer.sample_poses(starts[k: k + 1], faces[k: k + 1], goal)
+        assert np.array_equal(poses[owner == k], alone)
+        assert np.allclose(wrapped_diff(alone[-1], goal), 0.0, atol=1e-9)
+        assert verdict[k] == checker.clear_mask(alone, int(faces[k])).all()
 
 
 def test_flat_steering_radius_matches_reference():
