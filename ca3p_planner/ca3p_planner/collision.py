@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .arrays import stack_last
+
 _EDGE_EPS = 1e-12
 
 
@@ -36,7 +38,7 @@ def transform_many(vertices, poses) -> np.ndarray:
     c, s = np.cos(p[..., 2])[..., None], np.sin(p[..., 2])[..., None]
     x = v[..., 0] * c - v[..., 1] * s + p[..., 0, None]
     y = v[..., 0] * s + v[..., 1] * c + p[..., 1, None]
-    return np.stack([x, y], axis=-1)
+    return stack_last(x, y)
 
 
 def _next(p):

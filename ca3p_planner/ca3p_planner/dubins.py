@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 
+from .arrays import stack_last
+
 WORDS = ("LSL", "RSR", "LSR", "RSL", "RLR", "LRL")
 TWO_PI = 2.0 * math.pi
 
@@ -44,43 +46,43 @@ def word_lengths(q0, q1, rho) -> np.ndarray:
         t1 = np.arctan2(cb - ca, d + sa - sb)
         ok = p2 >= 0
         same = p2 < 1e-14  # coincident circles: one arc (atan2 of ~0/~0 is meaningless)
-        out[..., 0, :] = np.stack([np.where(same, _mod2pi(b - a), _mod2pi(t1 - a)), np.sqrt(np.where(ok, p2, 0)),
-                                   np.where(same, 0.0, _mod2pi(b - t1))], -1)
-        out[..., 0, 1] = np.where(ok, out[..., 0, 1], inf)
+        out[..., 0, 0] = np.where(same, _mod2pi(b - a), _mod2pi(t1 - a))
+        out[..., 0, 1] = np.where(ok, np.sqrt(np.where(ok, p2, 0)), inf)
+        out[..., 0, 2] = np.where(same, 0.0, _mod2pi(b - t1))
         # RSR
         p2 = 2 + d * d - 2 * cab + 2 * d * (sb - sa)
         t1 = np.arctan2(ca - cb, d - sa + sb)
         ok = p2 >= 0
         same = p2 < 1e-14
-        out[..., 1, :] = np.stack([np.where(same, _mod2pi(a - b), _mod2pi(a - t1)), np.sqrt(np.where(ok, p2, 0)),
-                                   np.where(same, 0.0, _mod2pi(t1 - b))], -1)
-        out[..., 1, 1] = np.where(ok, out[..., 1, 1], inf)
+        out[..., 1, 0] = np.where(same, _mod2pi(a - b), _mod2pi(a - t1))
+        out[..., 1, 1] = np.where(ok, np.sqrt(np.where(ok, p2, 0)), inf)
+        out[..., 1, 2] = np.where(same, 0.0, _mod2pi(t1 - b))
         # LSR
         p2 = -2 + d * d + 2 * cab + 2 * d * (sa + sb)
         ok = p2 >= 0
         p = np.sqrt(np.where(ok, p2, 0))
         t0 = np.arctan2(-ca - cb, d + sa + sb) - np.arctan2(-2.0, p)
-        out[..., 2, :] = np.stack([_mod2pi(t0 - a), np.where(ok, p, inf), _mod2pi(t0 - b)], -1)
+        out[..., 2, 0], out[..., 2, 1], out[..., 2, 2] = _mod2pi(t0 - a), np.where(ok, p, inf), _mod2pi(t0 - b)
         # RSL
         p2 = -2 + d * d + 2 * cab - 2 * d * (sa + sb)
         ok = p2 >= 0
         p = np.sqrt(np.where(ok, p2, 0))
         t0 = np.arctan2(ca + cb, d - sa - sb) - np.arctan2(2.0, p)
-        out[..., 3, :] = np.stack([_mod2pi(a - t0), np.where(ok, p, inf), _mod2pi(b - t0)], -1)
+        out[..., 3, 0], out[..., 3, 1], out[..., 3, 2] = _mod2pi(a - t0), np.where(ok, p, inf), _mod2pi(b - t0)
         # RLR
         c0 = (6.0 - d * d + 2 * cab + 2 * d * (sa - sb)) / 8.0
         ok = np.abs(c0) <= 1
         phi = np.arctan2(ca - cb, d - sa + sb)
         p = _mod2pi(TWO_PI - np.arccos(np.clip(c0, -1, 1)))
         t = _mod2pi(a - phi + _mod2pi(p / 2.0))
-        out[..., 4, :] = np.stack([t, np.where(ok, p, inf), _mod2pi(a - b - t + p)], -1)
+        out[..., 4, 0], out[..., 4, 1], out[..., 4, 2] = t, np.where(ok, p, inf), _mod2pi(a - b - t + p)
         # LRL
         c0 = (6.0 - d * d + 2 * cab + 2 * d * (sb - sa)) / 8.0
         ok = np.abs(c0) <= 1
         phi = np.arctan2(ca - cb, d + sa - sb)
         p = _mod2pi(TWO_PI - np.arccos(np.clip(c0, -1, 1)))
         t = _mod2pi(-a - phi + p / 2.0)
-        out[..., 5, :] = np.stack([t, np.where(ok, p, inf), _mod2pi(b - a - t + p)], -1)
+        out[..., 5, 0], out[..., 5, 1], out[..., 5, 2] = t, np.where(ok, p, inf), _mod2pi(b - a - t + p)
     return out * rho[..., None, None]
 
 
@@ -130,12 +132,12 @@ def sample_path(q0, word: str, lengths, rho: float, ds: float) -> np.ndarray:
         u = dist[sel] - acc
         x, y, h = q
         if kind == "S":
-            out[sel] = np.stack([x + u * math.cos(h), y + u * math.sin(h), np.full_like(u, h)], -1)
+            out[sel] = stack_last(x + u * math.cos(h), y + u * math.sin(h), h)
         else:
             sign = 1.0 if kind == "L" else -1.0
             cx, cy = x - sign * rho * math.sin(h), y + sign * rho * math.cos(h)
             h1 = h + sign * u / rho
-            out[sel] = np.stack([cx + sign * rho * np.sin(h1), cy - sign * rho * np.cos(h1), h1], -1)
+            out[sel] = stack_last(cx + sign * rho * np.sin(h1), cy - sign * rho * np.cos(h1), h1)
         q = advance(q, kind, float(seg), rho)
         acc += float(seg)
     return out

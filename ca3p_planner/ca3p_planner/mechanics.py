@@ -33,6 +33,8 @@ from ca3p_msgs_py.scene import Body
 
 from ca3p_msgs_py import geometry
 
+from .arrays import stack_last
+
 #: Rod (pusher disc) radius (m).
 ROD_RADIUS = 0.0075
 #: Contact kept this far from a face's corners (m): ``|s| <= half_length - CORNER_MARGIN``.
@@ -294,7 +296,7 @@ class PushedBody:
             c, s = math.cos(p[2]), math.sin(p[2])
             return np.array([p[0] + c * cx - s * cy, p[1] + s * cx + c * cy, p[2]])
         c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
-        return np.stack([p[..., 0] + c * cx - s * cy, p[..., 1] + s * cx + c * cy, p[..., 2]], axis=-1)
+        return stack_last(p[..., 0] + c * cx - s * cy, p[..., 1] + s * cx + c * cy, p[..., 2])
 
     def body_pose(self, centroid_pose) -> np.ndarray:
         """Scene body-frame pose from a centroid-frame pose (inverse of :meth:`centroid_pose`)."""
@@ -306,7 +308,7 @@ class PushedBody:
             c, s = math.cos(p[2]), math.sin(p[2])
             return np.array([p[0] - c * cx + s * cy, p[1] - s * cx - c * cy, p[2]])
         c, s = np.cos(p[..., 2]), np.sin(p[..., 2])
-        return np.stack([p[..., 0] - c * cx + s * cy, p[..., 1] - s * cx - c * cy, p[..., 2]], axis=-1)
+        return stack_last(p[..., 0] - c * cx + s * cy, p[..., 1] - s * cx - c * cy, p[..., 2])
 
     def rollout(self, pose, face, s, f_n, f_t, slide_rate, dt: float = STEP_TIME, substeps: int = SUBSTEPS):
         """Free motion of the pushed body over ``dt`` (s): step 1 of docs/step_model.md.
@@ -338,9 +340,11 @@ class PushedBody:
         xs, ss = self._euler((x0[..., 0], x0[..., 1], x0[..., 2]), (mid[..., 0], mid[..., 1], tan[..., 0], tan[..., 1]),
                              s, f_n, f_t, rate, dt, substeps, np.cos, np.sin)
         poses = np.empty((substeps + 1,) + shape + (3,))
-        for i, x in enumerate(xs):
+        offsets = np.empty((substeps + 1,) + shape)
+        for i, (x, s_i) in enumerate(zip(xs, ss)):
             poses[i, ..., 0], poses[i, ..., 1], poses[i, ..., 2] = x
-        return self.body_pose(poses), np.stack(np.broadcast_arrays(*ss))
+            offsets[i] = s_i
+        return self.body_pose(poses), offsets
 
     def _euler(self, x0, face_frame, s, f_n, f_t, rate, dt, substeps, cos, sin):
         """Explicit Euler sub-steps of ``X' = R(theta) A J_c(s)^T f``, ``s' = rate`` from the centroid pose
@@ -375,7 +379,7 @@ class PushedBody:
         q = self.contact_point(face, s) - ROD_RADIUS * self._nrm[face]
         x = self.centroid_pose(pose)
         c, sn = np.cos(x[..., 2]), np.sin(x[..., 2])
-        return np.stack([x[..., 0] + c * q[..., 0] - sn * q[..., 1], x[..., 1] + sn * q[..., 0] + c * q[..., 1]], -1)
+        return stack_last(x[..., 0] + c * q[..., 0] - sn * q[..., 1], x[..., 1] + sn * q[..., 0] + c * q[..., 1])
 
     def world_twist(self, pose, xi) -> np.ndarray:
         """Rotate a centroid-frame twist ``xi`` (..., 3) into world for a scene body-frame ``pose``."""

@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from . import dubins
+from .arrays import stack_last
 from .mechanics import F_MAX, STEP_TIME, PushedBody
 from .reachable import Push
 
@@ -51,7 +52,7 @@ class FlatSteer:
         cs, sn = np.cos(th), np.sin(th)
         x = c[..., 0] + cs * off[..., 0] - sn * off[..., 1]
         y = c[..., 1] + sn * off[..., 0] + cs * off[..., 1]
-        return np.stack(np.broadcast_arrays(x, y, th + self.heading[face]), -1)
+        return stack_last(x, y, th + self.heading[face])
 
     def pose_from_flat(self, flat, face) -> np.ndarray:
         """Target scene body-frame pose from a flat-output pose (inverse of :meth:`flat_pose`)."""
@@ -61,7 +62,7 @@ class FlatSteer:
         cs, sn = np.cos(th), np.sin(th)
         x = flat[..., 0] - (cs * off[..., 0] - sn * off[..., 1])
         y = flat[..., 1] - (sn * off[..., 0] + cs * off[..., 1])
-        return self.body.body_pose(np.stack(np.broadcast_arrays(x, y, th), -1))
+        return self.body.body_pose(stack_last(x, y, th))
 
     def sample_poses(self, poses, faces, goal, ds: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
         """Target poses every ``ds`` (m of flat-output arc) along the Dubins paths to ``goal`` from each of
