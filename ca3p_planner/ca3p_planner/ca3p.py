@@ -390,9 +390,8 @@ class CA3P:
         ok = np.zeros(self.body.n_faces, dtype=bool)
         ok[face] = True
         if not touching or parent < 0 or self.options.switch_in_contact:
-            for f in range(self.body.n_faces):
-                if f != face:
-                    ok[f] = bool(self.model.rod_fits(pose, obstacles, f, 0.0, approach=SWITCH_APPROACH))
+            others = [f for f in range(self.body.n_faces) if f != face]
+            ok[others] = self.model.rods_fit(pose, obstacles, others, 0.0, approach=SWITCH_APPROACH)
         reach, end, rod = self.reach.vertices(pose, face, s)
         ray_ok = ok[:, None] & self.checker.valid_mask(end, rod)
         i = self.tree.add(pose, face, s_start, s, parent, inputs, obstacles, touching, ok, reach, ray_ok,

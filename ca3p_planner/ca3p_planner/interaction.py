@@ -141,14 +141,22 @@ class InteractionModel:
         """True when the rod disc at ``(face, s)`` overlaps no obstacle and lies inside the workspace, and so does
         the disc ``approach`` m further out along the face's outward normal (where the rod comes down before it
         closes in on a new face)."""
-        tp, op = self._check_inputs(target_pose, obstacle_poses, face)
-        rod = self.target.rod_position(tp, int(face), float(s))
-        if self._rod_problem(rod, op) is not None:
-            return False
-        if approach > 0.0:
-            out = -(_rot(tp[2]) @ self.target.faces[int(face)].normal_in)
-            return self._rod_problem(rod + approach * out, op) is None
-        return True
+        return bool(self.rods_fit(target_pose, obstacle_poses, [face], s, approach)[0])
+
+    def rods_fit(self, target_pose, obstacle_poses, faces, s: float = 0.0, approach: float = 0.0) -> np.ndarray:
+        """:meth:`rod_fits` on each of ``faces`` (the same offset ``s`` on each), in one batch: boolean ``(F,)``."""
+        tp, op = self._check_inputs(target_pose, obstacle_poses)
+        faces = [int(f) for f in faces]
+        if any(not 0 <= f < self.target.n_faces for f in faces):
+            raise ValueError(f"faces must be in 0..{self.target.n_faces - 1}, got {faces!r}")
+        discs = []
+        for f in faces:
+            rod = self.target.rod_position(tp, f, float(s))
+            discs.append(rod)
+            if approach > 0.0:
+                discs.append(rod - approach * (_rot(tp[2]) @ self.target.faces[f].normal_in))
+        inside, clear = self._rod_checks(np.array(discs).reshape(-1, 2), op)
+        return (inside & clear).reshape(len(faces), -1).all(axis=1)
 
     def target_pose_valid(self, target_pose, obstacle_poses) -> str | None:
         """Why the target cannot be at ``target_pose`` (``'workspace'``, ``'fixed_contact'``, ``'overlap'``)."""
@@ -165,17 +173,21 @@ class InteractionModel:
                 return "overlap"
         return None
 
-    def _rod_problem(self, rod, op) -> str | None:
+    def _rod_checks(self, rods, op) -> tuple[np.ndarray, np.ndarray]:
+        """Per rod disc centre ``rods (D, 2)`` (world, m): inside the workspace (the whole disc), and overlapping
+        no obstacle at ``op`` by more than FIXED_TOLERANCE. Two booleans ``(D,)``."""
         lo = np.array([self._xlim[0], self._ylim[0]]) + ROD_RADIUS
         hi = np.array([self._xlim[1], self._ylim[1]]) - ROD_RADIUS
-        if np.any(rod < lo - 1e-9) or np.any(rod > hi + 1e-9):
-            return "workspace"
-        near = self._near(rod, ROD_RADIUS, op)
-        if len(near):
-            d = col.disc_polygon_distance(rod, ROD_RADIUS, self._polygons(op, near))
-            if np.any(d < -FIXED_TOLERANCE):
-                return "rod_collision"
-        return None
+        inside = np.all((rods >= lo - 1e-9) & (rods <= hi + 1e-9), axis=1)
+        clear = np.ones(len(rods), bool)
+        if len(op):
+            centres = self._obstacle_centres(op)
+            d = np.hypot(rods[:, None, 0] - centres[None, :, 0], rods[:, None, 1] - centres[None, :, 1])
+            i, j = np.nonzero(d <= ROD_RADIUS + self._radii[None, :])  # broadphase: bounding circles
+            if len(i):
+                bad = col.disc_polygon_distance(rods[i], ROD_RADIUS, self._polygons(op, j)) < -FIXED_TOLERANCE
+                clear[i[bad]] = False
+        return inside, clear
 
     # -- the step --------------------------------------------------------------------------------
     def step(self, target_pose, obstacle_poses, face, s, f_n, f_t, slide_rate, dt: float = STEP_TIME) -> StepOutcome:
@@ -355,7 +367,8 @@ class InteractionModel:
                 depth, direction = col.sat_penetration(t_poly[None], polys[push])
                 new_op[near[push], :2] += depth[:, None] * direction
         if reason is None:
-            reason = self._rod_problem(self.target.rod_position(target_pose, face, new_s), new_op)
+            inside, clear = self._rod_checks(self.target.rod_position(target_pose, face, new_s)[None], new_op)
+            reason = "workspace" if not inside[0] else None if clear[0] else "rod_collision"
         moved = np.any(np.abs(new_op - op) > 1e-12, axis=1)
         if reason is None and np.any(moved):
             reason = self._overlap_problem(new_op, np.flatnonzero(moved))

@@ -246,3 +246,10 @@ def test_a_face_switch_needs_room_for_the_rod_to_come_down_short_of_the_face():
     assert model.rod_fits(tp, op, BACK, 0.0)
     assert model.rod_fits(tp, op, BACK, 0.0, approach=0.002)
     assert not model.rod_fits(tp, op, BACK, 0.0, approach=0.005)
+    # all faces in one batch: only the back face is short of room; a face index out of range is named
+    faces = list(range(model.target.n_faces))
+    fits = model.rods_fit(tp, op, faces, 0.0, approach=0.005)
+    assert list(fits) == [model.rod_fits(tp, op, f, 0.0, approach=0.005) for f in faces]
+    assert list(fits) == [f != BACK for f in faces]
+    with pytest.raises(ValueError, match="faces must be in"):
+        model.rods_fit(tp, op, [0, model.target.n_faces], 0.0)
