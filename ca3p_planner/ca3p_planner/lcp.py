@@ -47,7 +47,9 @@ def _check(M, q):
 
 
 def _fb(z, w):
-    return np.sqrt(z * z + w * w) - z - w
+    """The Fischer-Burmeister residual ``phi(z, w)`` and ``r = sqrt(z^2 + w^2)``, which its Jacobian reuses."""
+    r = np.sqrt(z * z + w * w)
+    return r - z - w, r
 
 
 def fb_newton(M, q, tol=1e-10, max_iter=50, z0=None):
@@ -55,7 +57,7 @@ def fb_newton(M, q, tol=1e-10, max_iter=50, z0=None):
     n = len(q)
     z = np.maximum(np.zeros(n) if z0 is None else np.asarray(z0, float), 0.0)
     w = M @ z + q
-    phi = _fb(z, w)
+    phi, r = _fb(z, w)
     psi = 0.5 * phi @ phi
     sigma, beta = 1e-4, 0.5
     kink = 1.0 / np.sqrt(2.0) - 1.0
@@ -72,12 +74,14 @@ def fb_newton(M, q, tol=1e-10, max_iter=50, z0=None):
         history.append(res)
         if len(history) > 5 and res > 0.1 * history[-6]:
             return z, it - 1, True  # stagnating: less than 10x progress in 5 iterations
-        r = np.sqrt(z * z + w * w)
         degenerate = r < 1e-14
         # generalised Jacobian H = diag(a) + diag(b) M (De Luca-Facchinei-Kanzow choice at the kink)
-        safe = np.where(degenerate, 1.0, r)
-        a = np.where(degenerate, kink, z / safe - 1.0)
-        b = np.where(degenerate, kink, w / safe - 1.0)
+        if degenerate.any():
+            safe = np.where(degenerate, 1.0, r)
+            a = np.where(degenerate, kink, z / safe - 1.0)
+            b = np.where(degenerate, kink, w / safe - 1.0)
+        else:
+            a, b = z / r - 1.0, w / r - 1.0
         H = b[:, None] * M
         H[diag] += a
         grad = H.T @ phi
@@ -92,14 +96,14 @@ def fb_newton(M, q, tol=1e-10, max_iter=50, z0=None):
         while True:
             zt = z + t * d
             wt = M @ zt + q
-            pt = _fb(zt, wt)
+            pt, rt = _fb(zt, wt)
             psit = 0.5 * pt @ pt
             if psit <= psi + sigma * t * slope or t < 1e-9:
                 break
             t *= beta
         if t < 1e-9:
             return z, it, True
-        z, w, phi, psi = zt, wt, pt, psit
+        z, w, phi, psi, r = zt, wt, pt, psit, rt
     return z, max_iter, lcp_residual(M, q, z) >= tol
 
 
