@@ -212,9 +212,9 @@ class CA3P:
         candidates, ruled_out = self._goal_candidates(score)
         if not candidates:
             return None
-        nodes, faces = np.array(candidates).T
-        poses, owner = self.steer.sample_poses(t.pose[nodes], faces, self.goal)
-        clear = np.flatnonzero(self.checker.clear_paths(poses, owner, faces))
+        starts, start_faces = np.array(candidates).T
+        poses, owner = self.steer.sample_poses(t.pose[starts], start_faces, self.goal)
+        clear = np.flatnonzero(self.checker.clear_paths(poses, owner, start_faces))
         tried = len(candidates) if not len(clear) else int(clear[0]) + 1  # the ones tried up to the first clear one
         for (node, face), close in zip(candidates[:tried], ruled_out[:tried]):
             self.goal_tried[:n, face] |= close

@@ -164,8 +164,14 @@ def bounding_circles(polygons):
 
 def circles_near(centre, radius: float, centres, radii) -> np.ndarray:
     """Broadphase: indices of the circles ``(centres (M, 2), radii (M,))`` within ``radius`` of ``centre``."""
-    d = np.hypot(centres[:, 0] - centre[0], centres[:, 1] - centre[1])
-    return np.flatnonzero(d <= radius + radii)
+    return circle_pairs_near(np.asarray(centre, float)[None], radius, centres, radii)[1]
+
+
+def circle_pairs_near(points, radius: float, centres, radii) -> tuple[np.ndarray, np.ndarray]:
+    """Broadphase of many points at once: the pairs ``(i, j)`` where ``points[i]`` (``(N, 2)``) lies within
+    ``radius`` (m) of the circle ``(centres[j], radii[j])`` (``(M, 2)``, ``(M,)``)."""
+    d = np.hypot(points[:, None, 0] - centres[None, :, 0], points[:, None, 1] - centres[None, :, 1])
+    return np.nonzero(d <= radius + radii[None, :])
 
 
 def first_contact(body_vertices, path, polygons, tol: float = 1e-5, contact_distance: float = 0.0):

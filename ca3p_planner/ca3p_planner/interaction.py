@@ -181,9 +181,7 @@ class InteractionModel:
         inside = np.all((rods >= lo - 1e-9) & (rods <= hi + 1e-9), axis=1)
         clear = np.ones(len(rods), bool)
         if len(op):
-            centres = self._obstacle_centres(op)
-            d = np.hypot(rods[:, None, 0] - centres[None, :, 0], rods[:, None, 1] - centres[None, :, 1])
-            i, j = np.nonzero(d <= ROD_RADIUS + self._radii[None, :])  # broadphase: bounding circles
+            i, j = col.circle_pairs_near(rods, ROD_RADIUS, self._obstacle_centres(op), self._radii)
             if len(i):
                 bad = col.disc_polygon_distance(rods[i], ROD_RADIUS, self._polygons(op, j)) < -FIXED_TOLERANCE
                 clear[i[bad]] = False

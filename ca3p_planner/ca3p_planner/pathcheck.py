@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from ca3p_msgs_py.scene import FIXED, Scene
 
-from .collision import disc_polygon_distance, pad_polygons, sat_depth, transform_many
+from .collision import circle_pairs_near, disc_polygon_distance, pad_polygons, sat_depth, transform_many
 from .mechanics import ROD_RADIUS, PushedBody
 
 #: Intermediate configurations checked per step (as the validator does).
@@ -138,8 +138,7 @@ class PathChecker:
         distance at least ``min_rod_gap`` (m; more than it with ``strict_rod``). Only pairs whose bounding
         circles (about the body-frame origins) come close are tested exactly. Boolean ``(N,)``."""
         reach = self.target_radius + 2.0 * ROD_RADIUS + max(0.0, -max_depth, min_rod_gap) + 1e-6
-        d = np.hypot(poses[:, None, 0] - obstacle_poses[None, :, 0], poses[:, None, 1] - obstacle_poses[None, :, 1])
-        i, j = np.nonzero(d <= reach + radii[None, :])
+        i, j = circle_pairs_near(poses, reach, obstacle_poses, radii)
         ok = np.ones(len(poses), bool)
         if len(i):
             rod_gap = disc_polygon_distance(rods[i], ROD_RADIUS, obstacles[j])
