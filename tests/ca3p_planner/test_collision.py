@@ -131,6 +131,9 @@ def test_swept_contact_normal_overlap_and_broadphase():
     assert list(col.overlaps(SQ[None], stack)) == [True, False, False]  # touching is not overlapping
     centres, radii = col.bounding_circles(stack)
     assert list(col.circles_near(np.zeros(2), 0.05 * math.sqrt(2), centres, radii)) == [0, 1]
+    # many points at once: the origin meets circles 0 and 1, a point at (0, 0.3) only circle 2
+    i, j = col.circle_pairs_near(np.array([[0.0, 0.0], [0.0, 0.3]]), 0.05 * math.sqrt(2), centres, radii)
+    assert list(zip(i.tolist(), j.tolist())) == [(0, 0), (0, 1), (1, 2)]
 
 
 def test_separated_corners_give_the_normal_joining_the_nearest_points():
