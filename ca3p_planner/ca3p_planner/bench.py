@@ -23,6 +23,7 @@ from pathlib import Path  # noqa: E402
 
 from ca3p_msgs_py.scene_io import shipped_scene_names  # noqa: E402
 
+from .cli_plan import add_search_options, options_from_args  # noqa: E402
 from .problem import PLANNERS, PlannerOptions  # noqa: E402
 
 #: The paper's Table I (30 trials a scene): success count, time mean/std (s), length mean/std (m).
@@ -216,13 +217,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--planner", nargs="+", choices=PLANNERS, default=["ca3p"], help="planners to run")
     p.add_argument("--trials", type=int, default=30, help="trials per scene and planner (default 30)")
     p.add_argument("--seed", type=int, default=1, help="base seed: trial i uses seed + i (default 1)")
-    p.add_argument("--time-limit", type=float, default=50.0, help="wall-clock seconds per trial (default 50)")
-    p.add_argument("--max-nodes", type=int, default=1500, help="tree node cap per trial (default 1500)")
-    p.add_argument("--switch-penalty", type=float, default=PlannerOptions.switch_penalty, metavar="M",
-                   help="CA3P's face-switch penalty in the nearest query, m (default %(default)s; the paper: 0)")
-    p.add_argument("--no-switch-in-contact", action="store_true",
-                   help="the authors' rule: no face switch while the target touches an obstacle "
-                        "(default: allowed where the rod fits)")
+    add_search_options(p, per=" per trial")
     p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     return p
@@ -243,7 +238,7 @@ def main(argv=None) -> int:
         print("ca3p-bench: --trials, --jobs, --max-nodes and --time-limit must be positive", file=sys.stderr)
         return 2
     try:
-        PlannerOptions(time_limit=args.time_limit, max_nodes=args.max_nodes, switch_penalty=args.switch_penalty)
+        options_from_args(args, args.seed)
     except ValueError as exc:
         print(f"ca3p-bench: {exc}", file=sys.stderr)
         return 2

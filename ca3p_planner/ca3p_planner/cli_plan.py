@@ -34,6 +34,25 @@ shipped scenes: {", ".join(shipped_scene_names())}
 """
 
 
+def add_search_options(p: argparse.ArgumentParser, per: str = "") -> None:
+    """The search caps and CA3P options of ``ca3p-plan`` and ``ca3p-bench``; ``per`` qualifies the caps."""
+    p.add_argument("--time-limit", type=float, default=PlannerOptions.time_limit,
+                   help=f"wall-clock limit in seconds{per} (default %(default)s)")
+    p.add_argument("--max-nodes", type=int, default=PlannerOptions.max_nodes,
+                   help=f"tree node cap{per} (default %(default)s)")
+    p.add_argument("--switch-penalty", type=float, default=PlannerOptions.switch_penalty, metavar="M",
+                   help="CA3P's face-switch penalty in the nearest query, m (default %(default)s; the paper: 0)")
+    p.add_argument("--no-switch-in-contact", action="store_true",
+                   help="the authors' rule: no face switch while the target touches an obstacle "
+                        "(default: allowed where the rod fits)")
+
+
+def options_from_args(args, seed) -> PlannerOptions:
+    """The :class:`PlannerOptions` of :func:`add_search_options`' arguments and ``seed`` (raises ValueError)."""
+    return PlannerOptions(time_limit=args.time_limit, max_nodes=args.max_nodes, seed=seed,
+                          switch_penalty=args.switch_penalty, switch_in_contact=not args.no_switch_in_contact)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="ca3p-plan", description=__doc__.splitlines()[0], epilog=EPILOG,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -41,13 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--planner", choices=PLANNERS, default="ca3p",
                    help="ca3p (two-way interaction model), ca3p-s (one-way), rrtc (Dubins RRT, never pushes)")
     p.add_argument("--seed", type=int, default=None, help="random seed (same seed and caps give the same plan)")
-    p.add_argument("--time-limit", type=float, default=50.0, help="wall-clock limit in seconds (default 50)")
-    p.add_argument("--max-nodes", type=int, default=1500, help="tree node cap (default 1500)")
-    p.add_argument("--switch-penalty", type=float, default=PlannerOptions.switch_penalty, metavar="M",
-                   help="CA3P's face-switch penalty in the nearest query, m (default %(default)s; the paper: 0)")
-    p.add_argument("--no-switch-in-contact", action="store_true",
-                   help="the authors' rule: no face switch while the target touches an obstacle "
-                        "(default: allowed where the rod fits)")
+    add_search_options(p)
     p.add_argument("--start", type=float, nargs=3, metavar=("X", "Y", "THETA"),
                    help="target start pose in world (m, m, rad); default: the scene's target pose")
     p.add_argument("--goal", type=float, nargs=3, metavar=("X", "Y", "THETA"),
@@ -62,8 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        options = PlannerOptions(time_limit=args.time_limit, max_nodes=args.max_nodes, seed=args.seed,
-                                 switch_penalty=args.switch_penalty, switch_in_contact=not args.no_switch_in_contact)
+        options = options_from_args(args, args.seed)
     except ValueError as exc:
         print(f"ca3p-plan: {exc}", file=sys.stderr)
         return 2
