@@ -238,7 +238,7 @@ def main(argv=None) -> int:
         print("ca3p-bench: --trials, --jobs, --max-nodes and --time-limit must be positive", file=sys.stderr)
         return 2
     try:
-        options_from_args(args, args.seed)
+        options_from_args(args)
     except ValueError as exc:
         print(f"ca3p-bench: {exc}", file=sys.stderr)
         return 2

@@ -47,9 +47,9 @@ def add_search_options(p: argparse.ArgumentParser, per: str = "") -> None:
                         "(default: allowed where the rod fits)")
 
 
-def options_from_args(args, seed) -> PlannerOptions:
-    """The :class:`PlannerOptions` of :func:`add_search_options`' arguments and ``seed`` (raises ValueError)."""
-    return PlannerOptions(time_limit=args.time_limit, max_nodes=args.max_nodes, seed=seed,
+def options_from_args(args) -> PlannerOptions:
+    """The :class:`PlannerOptions` of :func:`add_search_options`' arguments and ``--seed`` (raises ValueError)."""
+    return PlannerOptions(time_limit=args.time_limit, max_nodes=args.max_nodes, seed=args.seed,
                           switch_penalty=args.switch_penalty, switch_in_contact=not args.no_switch_in_contact)
 
 
@@ -75,7 +75,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        options = options_from_args(args, args.seed)
+        options = options_from_args(args)
     except ValueError as exc:
         print(f"ca3p-plan: {exc}", file=sys.stderr)
         return 2
