@@ -24,7 +24,8 @@ class SceneError(ValueError):
     """A scene file or scene value that breaks the ``ca3p-scene/1`` format.
 
     ``source`` names the file (or ``<dict>``), ``field`` the offending field as a dotted path
-    such as ``obstacles[2].shape.vertices``.
+    such as ``obstacles[2].shape.vertices``, or ``<file>``, ``<name>``, ``<encoding>`` or ``<json>``
+    when the file cannot be found, read, decoded as UTF-8 or parsed. Every CA3P tool exits 2 on it.
     """
 
     def __init__(self, source: str, field: str, message: str):

@@ -3,13 +3,19 @@
 A file's stem is the scene's name. Shipped scenes (``paper_scene0`` ... ``paper_scene4`` and
 ``ur5_tabletop``) are addressed by name; anything else is a path. Unknown fields are errors,
 except extension fields whose names start with ``x-`` or ``x_`` (kept on write).
+
+:func:`load_scene` is the one reader of scene files: every way a file can be broken (not UTF-8,
+not JSON, nested too deep, a number out of range, a body that breaks the checks) is a
+:class:`SceneError` "FILE: field: message", never another exception.
 """
 
 from __future__ import annotations
 
 import difflib
+import itertools
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +35,15 @@ _TOP = {"format", "name", "description", "units", "workspace", "friction", "obje
 _TOP_REQUIRED = {"workspace", "friction", "object_height", "target", "goal", "obstacles"}
 _BODY = {"name", "shape", "pose", "marker_id", "movable", "height", "mass"}
 _FRICTION = ("pusher_slider", "slider_obstacle", "object_table")
+#: Every number of a scene lies within this magnitude (m, rad or dimensionless): far beyond any
+#: tabletop, and small enough that sums, squares and areas of scene values stay finite.
+MAX_MAGNITUDE = 1000.0
+#: Body masses lie in (0, MAX_MASS] kg: anything a rod can push on a table, with room to spare.
+MAX_MASS = 1000.0
+#: JSON nesting deeper than this is refused: a scene needs 6 levels, and Python's parser recurses per level.
+MAX_DEPTH = 64
+#: A JSON string (skipped whole) or a bracket: the tokens that count the nesting depth.
+_NESTING_TOKEN = re.compile(r'"[^"\\]*(?:\\.[^"\\]*)*"|[\[\]{}]', re.DOTALL)
 
 
 def shipped_scene_names() -> list[str]:
@@ -55,13 +70,49 @@ def scene_path(name_or_path: str | Path) -> Path:
 
 
 def load_scene(name_or_path: str | Path) -> Scene:
-    """Load a shipped scene by name or any ``ca3p-scene/1`` file by path."""
+    """Load a shipped scene by name or any ``ca3p-scene/1`` file by path; raises ``SceneError`` only."""
     path = scene_path(name_or_path)
+    return scene_from_dict(_read_json(path), source=str(path), name=path.stem)
+
+
+def _read_json(path: Path):
+    """The JSON value of a file; ``SceneError`` (field ``<file>``, ``<encoding>`` or ``<json>``) when unreadable.
+
+    Integers too long to be exact floats are read as floats (``inf`` when out of range), so that the
+    field checks name them instead of Python's 4300-digit limit or an ``OverflowError``.
+    """
+    src = str(path)
     try:
-        data = json.loads(path.read_text())
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise SceneError(src, "<file>", f"cannot read the file: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line, col = _line_column(raw, exc.start, b"\n")
+        raise SceneError(src, "<encoding>", f"not UTF-8 text: byte 0x{raw[exc.start]:02x} at line {line}, "
+                                            f"column {col}") from None
+    depth = 0
+    for token in _NESTING_TOKEN.finditer(text):
+        c = token.group()
+        depth += 1 if c in "[{" else -1 if c in "]}" else 0
+        if depth > MAX_DEPTH:
+            line, col = _line_column(text, token.start(), "\n")
+            raise SceneError(src, "<json>", f"nested deeper than {MAX_DEPTH} levels at line {line}, column {col}")
+    try:
+        return json.loads(text, parse_int=_parse_int)
     except json.JSONDecodeError as exc:
-        raise SceneError(str(path), "<json>", f"not valid JSON: {exc}") from None
-    return scene_from_dict(data, source=str(path), name=path.stem)
+        raise SceneError(src, "<json>", f"not valid JSON: {exc}") from None
+
+
+def _parse_int(digits: str) -> int | float:
+    """A JSON integer: exact up to 20 digits (beyond any scene value), else the nearest float or inf."""
+    return int(digits) if len(digits) <= 20 else float(digits)
+
+
+def _line_column(text, offset: int, newline) -> tuple[int, int]:
+    """1-based line and column of ``offset`` in ``text`` (str or bytes)."""
+    return text.count(newline, 0, offset) + 1, offset - (text.rfind(newline, 0, offset) + 1) + 1
 
 
 def save_scene(scene: Scene, path: str | Path) -> Path:
@@ -101,6 +152,7 @@ class _Reader:
 
     def __init__(self, source: str):
         self.source = source
+        self.diagonal = math.inf  # workspace diagonal (m), the largest size of a body; set once read
 
     def fail(self, field: str, message: str):
         raise SceneError(self.source, field, message)
@@ -117,22 +169,37 @@ class _Reader:
                 self.fail(_join(field, key), "missing field")
         return d
 
-    def number(self, v, field: str, positive: bool = False, nonneg: bool = False) -> float:
+    def number(self, v, field: str, positive: bool = False, nonneg: bool = False,
+               at_most: float = MAX_MAGNITUDE) -> float:
+        """A finite number of magnitude at most ``at_most``, optionally positive or not negative."""
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             self.fail(field, f"must be a number, got {json.dumps(v)}")
-        v = float(v)
-        if not math.isfinite(v):
+        try:
+            v = float(v)
+        except OverflowError:  # an int from a dict, not a file (the file reader gives such ints as floats)
+            v = math.inf if v > 0 else -math.inf
+        if math.isnan(v):
             self.fail(field, f"must be finite, got {v}")
         if positive and v <= 0.0:
             self.fail(field, f"must be positive, got {v}")
         if nonneg and v < 0.0:
             self.fail(field, f"must not be negative, got {v}")
+        if abs(v) > at_most:  # inf too: a literal such as 1e400, or an integer of 400 digits
+            scope = "" if positive or nonneg else " in magnitude"
+            self.fail(field, f"must be at most {at_most:g}{scope}, got {v:g}")
         return v
 
     def vector(self, v, field: str, n: int | None = None) -> list[float]:
         if not isinstance(v, list) or (n is not None and len(v) != n):
             self.fail(field, f"must be a list of {n} numbers" if n else "must be a list")
         return [self.number(x, f"{field}[{i}]") for i, x in enumerate(v)]
+
+    def size(self, v, field: str) -> float:
+        """A positive length (m) at most the workspace diagonal."""
+        v = self.number(v, field, positive=True)
+        if v > self.diagonal + geometry.EPS:
+            self.fail(field, f"must be at most the workspace diagonal {self.diagonal:.4g} m, got {v:g}")
+        return v
 
     def interval(self, v, field: str) -> tuple[float, float]:
         lo, hi = self.vector(v, field, 2)
@@ -146,10 +213,11 @@ class _Reader:
         kind = d["type"]
         if kind == "box":
             self.obj(d, field, {"type", "size"}, {"type", "size"})
-            a, b = self.vector(d["size"], _join(field, "size"), 2)
+            sf = _join(field, "size")
+            a, b = self.vector(d["size"], sf, 2)
             if a <= 0 or b <= 0:
-                self.fail(_join(field, "size"), f"box sides must be positive, got {[a, b]}")
-            return Shape.box(a, b)
+                self.fail(sf, f"box sides must be positive, got {[a, b]}")
+            return Shape.box(self.size(a, f"{sf}[0]"), self.size(b, f"{sf}[1]"))
         if kind == "polygon":
             self.obj(d, field, {"type", "vertices"}, {"type", "vertices"})
             vf = _join(field, "vertices")
@@ -161,12 +229,16 @@ class _Reader:
                 self.fail(vf, "vertices must be counter-clockwise (the signed area is not positive)")
             if not geometry.is_convex_ccw(v):
                 self.fail(vf, "polygon must be convex, with no repeated or collinear vertices")
+            extent = np.ptp(v, axis=0)
+            if extent.max() > self.diagonal + geometry.EPS:
+                self.fail(vf, f"the polygon spans {np.round(extent, 4).tolist()} m along body x and y: each must be "
+                              f"at most the workspace diagonal {self.diagonal:.4g} m")
             return Shape.polygon(v)
         self.fail(_join(field, "type"), f"unknown shape type {kind!r} (expected 'box' or 'polygon')")
 
     def tolerance(self, d, field: str) -> Tolerance:
         self.obj(d, field, {"position", "angle"}, {"position", "angle"})
-        return Tolerance(self.number(d["position"], _join(field, "position"), positive=True),
+        return Tolerance(self.size(d["position"], _join(field, "position")),
                          self.number(d["angle"], _join(field, "angle"), positive=True))
 
     def body(self, d, field: str, kind: str | None, object_height: float, default_mass: float | None) -> Body:
@@ -182,9 +254,9 @@ class _Reader:
         mid = d["marker_id"]
         if isinstance(mid, bool) or not isinstance(mid, int) or mid not in MARKER_IDS:
             self.fail(_join(field, "marker_id"), f"must be an integer in 1-49, got {json.dumps(mid)}")
-        height = self.number(d.get("height", object_height), _join(field, "height"), positive=True)
+        height = self.size(d.get("height", object_height), _join(field, "height"))
         mass = d.get("mass", default_mass if default_mass is not None else 1.0)
-        mass = self.number(mass, _join(field, "mass"), positive=True)
+        mass = self.number(mass, _join(field, "mass"), positive=True, at_most=MAX_MASS)
         pose = tuple(self.vector(d["pose"], _join(field, "pose"), 3))
         return Body(name, kind, self.shape(d["shape"], _join(field, "shape")), pose, mid, height, mass)
 
@@ -201,9 +273,10 @@ def scene_from_dict(data: dict, source: str = "<dict>", name: str | None = None)
         r.fail("format", f"unsupported format {data['format']!r} (expected {FORMAT!r})")
     ws = r.obj(data["workspace"], "workspace", {"x", "y"}, {"x", "y"})
     wx, wy = r.interval(ws["x"], "workspace.x"), r.interval(ws["y"], "workspace.y")
+    r.diagonal = math.hypot(wx[1] - wx[0], wy[1] - wy[0])
     fr = r.obj(data["friction"], "friction", set(_FRICTION), set(_FRICTION))
     friction = Friction(*(r.number(fr[k], f"friction.{k}", nonneg=True) for k in _FRICTION))
-    object_height = r.number(data["object_height"], "object_height", positive=True)
+    object_height = r.size(data["object_height"], "object_height")
     target = r.body(data["target"], "target", TARGET, object_height, None)
     if not isinstance(data["obstacles"], list):
         r.fail("obstacles", "must be a list")
@@ -238,6 +311,14 @@ def _check_consistency(r: _Reader, scene: Scene) -> None:
         if b.name in seen_names:
             r.fail(f"{field}.name", f"duplicate body name {b.name!r}")
         seen_names.add(b.name)
+    obstacles = scene.obstacles
+    for i, j in itertools.combinations(range(len(obstacles)), 2):
+        a, b = obstacles[i], obstacles[j]
+        if FIXED not in (a.kind, b.kind) or not geometry.polygons_overlap(a.polygon(), b.polygon()):
+            continue
+        k, other = (i, b) if a.kind == MOVABLE else (j, a)  # name the movable one, else the later one
+        r.fail(f"obstacles[{k}].pose",
+               f"the {obstacles[k].kind} obstacle {obstacles[k].name!r} overlaps the fixed obstacle {other.name!r}")
     problem = target_placement_problem(scene, scene.target.pose, fixed_only=False)
     if problem:
         r.fail("target.pose", f"target start {problem}")

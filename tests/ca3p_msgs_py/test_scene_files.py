@@ -151,3 +151,84 @@ def test_extension_fields_are_kept(base, tmp_path):
     base["x-note"] = {"by": "test"}
     scene = scene_from_dict(base, name="ext")
     assert load_scene(save_scene(scene, tmp_path / "ext.json")).extras == {"x-note": {"by": "test"}}
+
+
+def _text_edit(old: str, new: str | bytes):
+    """A bad file made by replacing ``old`` in the JSON text of paper_scene1 (checked to be there)."""
+    def edit(d: dict) -> bytes:
+        text = json.dumps(d).encode()
+        assert old.encode() in text
+        return text.replace(old.encode(), new if isinstance(new, bytes) else new.encode(), 1)
+    return edit
+
+
+def _dict_edit(change):
+    """A bad file made by ``change(d)`` on the dict of paper_scene1."""
+    def edit(d: dict) -> bytes:
+        change(d)
+        return json.dumps(d).encode()
+    return edit
+
+
+def _set(path: str, value):
+    """``change(d)`` that sets ``d[k1][k2]...`` (keys and list indices split on '/')."""
+    *head, last = [int(k) if k.isdigit() else k for k in path.split("/")]
+
+    def change(d):
+        for k in head:
+            d = d[k]
+        d[last] = value
+    return change
+
+
+def _move_box_4_onto_the_hexagon_as_fixed(d):
+    d["obstacles"][4].update(movable=False, pose=[0.30, 0.30, 0.0])
+
+
+#: (id, how the file is made from paper_scene1, the field the error must name, words in the message)
+BAD_FILES = [
+    ("invalid_utf8", _text_edit('"hexagon"', b'"hex\xffagon"'), "<encoding>", "UTF-8"),
+    ("int_1e400", _text_edit('"object_height": 0.05', '"object_height": 1' + "0" * 400), "object_height", "at most"),
+    ("int_5000_digits", _text_edit('"mass": 1.0', '"mass": ' + "7" * 5000), "target.mass", "at most"),
+    ("nested_1200", _text_edit('"format"', '"x-deep": ' + "[" * 1200 + "]" * 1200 + ', "format"'), "<json>",
+     "nested"),
+    ("box_size_1e308", _dict_edit(_set("obstacles/0/shape/size", [1e308, 0.05])), "obstacles[0].shape.size[0]",
+     "at most"),
+    ("vertex_1e308", _dict_edit(_set("obstacles/1/shape/vertices/0", [1e308, 0.0])),
+     "obstacles[1].shape.vertices[0][0]", "at most"),
+    ("workspace_1e308", _dict_edit(_set("workspace/x", [0.0, 1e308])), "workspace.x[1]", "at most"),
+    ("mass_1e308", _dict_edit(_set("target/mass", 1e308)), "target.mass", "1000"),
+    ("obstacle_mass_1e308", _dict_edit(_set("obstacles/2/mass", 1e308)), "obstacles[2].mass", "1000"),
+    ("mass_0", _dict_edit(_set("obstacles/2/mass", 0.0)), "obstacles[2].mass", "positive"),
+    ("mass_1001", _dict_edit(_set("obstacles/2/mass", 1001)), "obstacles[2].mass", "1000"),
+    ("height_1e308", _dict_edit(_set("obstacles/0/height", 1e308)), "obstacles[0].height", "at most"),
+    ("friction_1e308", _dict_edit(_set("friction/slider_obstacle", 1e308)), "friction.slider_obstacle", "at most"),
+    ("size_beyond_diagonal", _dict_edit(_set("obstacles/0/shape/size", [0.75, 0.02])),
+     "obstacles[0].shape.size[0]", "diagonal"),
+    ("polygon_beyond_diagonal", _dict_edit(_set("obstacles/1/shape/vertices", [[-0.4, -0.4], [0.4, -0.4], [0.0, 0.4]])),
+     "obstacles[1].shape.vertices", "diagonal"),
+    ("movable_inside_fixed", _dict_edit(_set("obstacles/0/pose", [0.25, 0.30, 0.0])), "obstacles[0].pose",
+     "fixed obstacle 'hexagon'"),
+    ("fixed_blocks_overlap", _dict_edit(_move_box_4_onto_the_hexagon_as_fixed), "obstacles[4].pose",
+     "fixed obstacle 'hexagon'"),
+]
+
+
+@pytest.mark.parametrize("make, field, words", [b[1:] for b in BAD_FILES], ids=[b[0] for b in BAD_FILES])
+def test_a_bad_file_is_a_scene_error_that_names_the_field(tmp_path, base, make, field, words):
+    """Every broken file is a ``SceneError`` "FILE: field: message", never another exception."""
+    path = tmp_path / "bad.json"
+    path.write_bytes(make(base))
+    with pytest.raises(SceneError) as err:
+        load_scene(path)
+    assert err.value.field == field, str(err.value)
+    assert str(err.value).startswith(f"{path}: {field}: ") and words in err.value.reason, str(err.value)
+
+
+def test_limits_are_inclusive(base):
+    """The largest values allowed still load: a mass of 1000 kg, a box side as long as the workspace diagonal."""
+    base["obstacles"][2]["mass"] = 1000
+    base["obstacles"][0]["shape"]["size"] = [0.06, 0.5 * math.sqrt(2.0)]
+    base["obstacles"][0]["pose"] = [0.06, 0.25, 0.0]  # keep the long box off the target and the hexagon
+    scene = scene_from_dict(base)
+    assert scene.obstacles[2].mass == 1000.0 and scene.obstacles[0].shape.size[1] == pytest.approx(0.7071, abs=1e-4)
