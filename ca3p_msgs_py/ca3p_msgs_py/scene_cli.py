@@ -1,4 +1,8 @@
-"""``ca3p-scene``: list, check and show ``ca3p-scene/1`` files."""
+"""``ca3p-scene``: list, check and show ``ca3p-scene/1`` files.
+
+Exit status: 0 ok, 2 a bad scene (unknown name, a file that breaks the format: "FILE: field: message" on
+stderr) or a bad command line, the code every CA3P tool gives a bad scene.
+"""
 
 from __future__ import annotations
 
@@ -26,11 +30,15 @@ def describe(scene) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="ca3p-scene", description="List, check and show ca3p-scene/1 scene files.")
+    ap = argparse.ArgumentParser(prog="ca3p-scene", description="List, check and show ca3p-scene/1 scene files.",
+                                 epilog="exit status: 0 ok; 2 a bad scene (FILE: field: message on stderr) or "
+                                        "command line")
     sub = ap.add_subparsers(dest="cmd", required=True)
     sub.add_parser("list", help="names of the shipped scenes")
     for name in ("show", "check"):
-        p = sub.add_parser(name, help="print the scene" if name == "show" else "check a scene file, exit 1 if broken")
+        p = sub.add_parser(name, help="print the scene" if name == "show" else "check a scene file, exit 2 if broken",
+                           description=None if name == "show" else "Check a scene file: 'NAME: ok' and exit 0, or "
+                           "'FILE: field: message' on stderr and exit 2.")
         p.add_argument("scene", nargs="?", default=DEFAULT_SCENE, help="a shipped scene name or a .json path")
         if name == "show":
             p.add_argument("--png", type=Path, help="also save a top-down picture to this file")
@@ -42,7 +50,7 @@ def main(argv=None) -> int:
         scene = load_scene(args.scene)
     except SceneError as exc:
         print(f"ca3p-scene: error: {exc}", file=sys.stderr)
-        return 1
+        return 2
     if args.cmd == "check":
         print(f"{args.scene}: ok")
         return 0
