@@ -75,6 +75,28 @@ def test_plan_cli_broken_scene_file_names_the_field(tmp_path):
     assert "obstacles[0].pose" in r.stderr
 
 
+SCENE_TEXT = (Path(load_scene.__code__.co_filename).parent / "data/scenes/paper_scene4.json").read_text()
+
+
+@pytest.mark.parametrize("old, new, field", [
+    ('"object_height": 0.05', '"object_height": 1' + "0" * 400, "object_height"),  # OverflowError before
+    ('"format"', '"x-deep": ' + "[" * 1200 + "]" * 1200 + ', "format"', "<json>"),  # RecursionError before
+    ('"marker_id": 1\n', '"marker_id": 1, "mass": 1e308\n', "target.mass"),  # a traceback in the planner before
+], ids=["int_1e400", "nested_1200", "mass_1e308"])
+@pytest.mark.parametrize("tool", ["ca3p-plan", "ca3p-bench", "ca3p-validate"])
+def test_a_bad_scene_file_exits_2_naming_file_and_field(tmp_path, tool, old, new, field):
+    assert old in SCENE_TEXT
+    bad = tmp_path / "bad.json"
+    bad.write_text(SCENE_TEXT.replace(old, new, 1))
+    args = {"ca3p-plan": ["--scene", bad, "--seed", "0", "--time-limit", "20", "--out", tmp_path / "p.json"],
+            "ca3p-bench": ["--scene", bad, "--trials", "1", "--time-limit", "20", "--out", tmp_path / "bench"],
+            "ca3p-validate": [tmp_path / "p.json", "--scene", bad]}[tool]
+    r = run(tool, *args, cwd=tmp_path)
+    assert r.returncode == 2, (r.returncode, r.stderr[-2000:])
+    assert f"{bad}: {field}: " in r.stderr and "Traceback" not in r.stderr, r.stderr[-2000:]
+    assert not (tmp_path / "p.json").exists() and not (tmp_path / "bench").exists()
+
+
 def test_help_documents_options():
     for tool, options in (("ca3p-plan", ["--scene", "--planner", "--seed", "--time-limit", "--max-nodes", "--out",
                                          "--png", "--tree-png", "--switch-penalty", PLAN_FORMAT]),
