@@ -76,9 +76,54 @@ def test_yaw_of_a_rotated_quaternion_is_its_heading():
     assert yaw_from_quaternion(q) == pytest.approx(0.7, abs=1e-12)
 
 
-def test_zero_quaternion_means_current_pose():
+def _quaternion_pose(q) -> PoseStamped:
+    msg = pose_stamped((0.2, 0.3, 0.0))
+    o = msg.pose.orientation
+    o.x, o.y, o.z, o.w = (float(c) for c in q)
+    return msg
+
+
+@pytest.mark.parametrize("q", [(0, 0, 0.5, 0.5), (0, 0, 5, 5), (0, 0, 1e-3, 1e-3), (0, 0, 1e150, 1e150),
+                               (0, 0, -3, -3)])
+def test_a_non_unit_quaternion_is_normalised_before_its_yaw_is_read(q):
+    """Seen: (0, 0, 0.5, 0.5) read as 45 deg, (0, 0, 5, 5) as 134 deg; every one of these is 90 deg."""
+    msg = cdr_round_trip(_quaternion_pose(q))
+    assert yaw_from_quaternion(msg.pose.orientation) == pytest.approx(math.pi / 2, abs=1e-12)
+    assert planar_from_pose_stamped(msg) == pytest.approx((0.2, 0.3, math.pi / 2), abs=1e-12)
+
+
+def test_a_rolled_non_unit_quaternion_keeps_its_heading():
+    q = yaw_quaternion(-2.2)
+    w, z = q.w, q.z
+    c, s = math.cos(0.2), math.sin(0.2)
+    q.w, q.x, q.y, q.z = (7.0 * v for v in (w * c, w * s, z * s, z * c))  # a pitch of 0.4 rad, norm 7
+    assert yaw_from_quaternion(q) == pytest.approx(-2.2, abs=1e-12)
+
+
+@pytest.mark.parametrize("q,field,words", [
+    ((0, 0, 0, 0), "goal.pose.orientation", "zero quaternion"),
+    ((0, 0, 1e-9, 0), "goal.pose.orientation", "zero quaternion"),
+    ((1e300, 1e300, 1e300, 1e300), "goal.pose.orientation", "norm"),
+    ((0, 0, 1e200, 0), "goal.pose.orientation", "norm"),
+    ((0, 0, math.nan, 1), "goal.pose.orientation.z", "finite"),
+    ((0, 0, 1, -math.inf), "goal.pose.orientation.w", "finite"),
+])
+def test_zero_non_finite_and_overflowing_quaternions_are_refused_naming_the_field(q, field, words):
+    with pytest.raises(CodecError) as err:
+        planar_from_pose_stamped(cdr_round_trip(_quaternion_pose(q)), field="goal")
+    assert err.value.field == field and words in str(err.value)
+    with pytest.raises(CodecError) as err:
+        yaw_from_quaternion(_quaternion_pose(q).pose.orientation, field="q")
+    assert err.value.field.startswith("q")
+
+
+def test_only_the_plan_start_reads_a_zero_quaternion_as_the_current_pose():
     msg = cdr_round_trip(current_pose_request())
-    assert planar_from_pose_stamped(msg) is None
+    assert planar_from_pose_stamped(msg, zero_is_current=True) is None
+    with pytest.raises(CodecError, match="zero quaternion"):
+        planar_from_pose_stamped(msg)
+    with pytest.raises(CodecError, match="norm"):  # an overflowing one is not "zero" either
+        planar_from_pose_stamped(_quaternion_pose((1e300,) * 4), zero_is_current=True)
 
 
 def test_nan_and_wrong_frame_are_reported_with_the_field():
@@ -251,6 +296,8 @@ def test_plan_request_round_trip_and_current_pose_start():
     assert r.start is None and r.goal == pytest.approx((0.25, 0.45, 1.5)) and r.tolerance == pytest.approx(0.004)
     req = cdr_round_trip(make_plan_request(goal=(0.25, 0.45, 1.5), start=(0.2, 0.1, -0.5)))
     assert parse_plan_request(req) == PlanRequest(pytest.approx((0.2, 0.1, -0.5)), pytest.approx((0.25, 0.45, 1.5)))
+    req.goal.pose.orientation.z, req.goal.pose.orientation.w = 5.0, 5.0  # not normalised by the sender
+    assert parse_plan_request(cdr_round_trip(req)).goal == pytest.approx((0.25, 0.45, math.pi / 2))
 
 
 @pytest.mark.parametrize("breakage,code,field", [
@@ -261,6 +308,11 @@ def test_plan_request_round_trip_and_current_pose_start():
     (lambda r: setattr(r.goal.pose, "orientation", type(r.goal.pose.orientation)(w=0.0)), PlanCode.INVALID_GOAL,
      "goal.pose.orientation"),
     (lambda r: setattr(r, "tolerance", -1.0), PlanCode.INVALID_GOAL, "tolerance"),
+    (lambda r: setattr(r.goal.pose, "orientation", type(r.goal.pose.orientation)(x=1e300, y=1e300, z=1e300, w=1e300)),
+     PlanCode.INVALID_GOAL, "goal.pose.orientation"),
+    (lambda r: setattr(r.start.pose, "orientation", type(r.start.pose.orientation)(x=1e300, y=1e300, z=1e300,
+                                                                                   w=1e300)),
+     PlanCode.INVALID_START, "start.pose.orientation"),
 ])
 def test_invalid_plan_requests_get_their_code(breakage, code, field):
     from ca3p_msgs_py.codecs.plan_request import make_plan_request, parse_plan_request

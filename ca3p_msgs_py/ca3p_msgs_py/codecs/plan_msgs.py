@@ -53,9 +53,7 @@ def path_to_poses(msg: Path, expected_frame: str = WORLD_FRAME) -> tuple[int, li
     plan_id = time_to_ns(msg.header.stamp)
     out = []
     for i, ps in enumerate(msg.poses):
-        pose = planar_from_pose_stamped(ps, expected_frame, field=f"poses[{i}]")
-        if pose is None:
-            raise CodecError(f"poses[{i}].pose.orientation", "zero quaternion in a plan path")
+        pose = planar_from_pose_stamped(ps, expected_frame, field=f"poses[{i}]")  # a zero quaternion raises
         out.append(((time_to_ns(ps.header.stamp) - plan_id) / 1e9, pose))
     return plan_id, out
 

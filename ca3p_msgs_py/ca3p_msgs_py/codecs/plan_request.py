@@ -2,10 +2,10 @@
 
 Request conventions (``docs/contract.md`` section 6): ``start`` and ``goal`` are ``PoseStamped`` in
 ``world``; a start with an all-zero quaternion means "the target's current pose"; ``tolerance`` (m)
-is the goal position tolerance, 0 for the scene file's. :func:`parse_plan_request` checks the frame
-and NaNs and raises :class:`~ca3p_msgs_py.errors.PlanningError` with the matching
-:class:`~ca3p_msgs_py.errors.PlanCode` (workspace and obstacle checks need the scene: see
-``scene_io.target_placement_problem``).
+is the goal position tolerance, 0 for the scene file's. :func:`parse_plan_request` checks the frame,
+NaNs and quaternions (normalised; zero only in the start; too large nowhere) and raises
+:class:`~ca3p_msgs_py.errors.PlanningError` with the matching :class:`~ca3p_msgs_py.errors.PlanCode`
+(workspace and obstacle checks need the scene: see ``scene_io.target_placement_problem``).
 
 Example::
 
@@ -55,13 +55,13 @@ def parse_plan_request(req: GetPlan.Request, frame_id: str = WORLD_FRAME) -> Pla
     poses = {}
     for which, code in (("start", PlanCode.INVALID_START), ("goal", PlanCode.INVALID_GOAL)):
         try:
-            poses[which] = planar_from_pose_stamped(getattr(req, which), frame_id, field=which)
+            poses[which] = planar_from_pose_stamped(getattr(req, which), frame_id, field=which,
+                                                    zero_is_current=which == "start")
         except CodecError as exc:
             frame = exc.field.endswith("header.frame_id")
-            raise PlanningError(PlanCode.INVALID_FRAME if frame else code, str(exc)) from None
-    if poses["goal"] is None:
-        raise PlanningError(PlanCode.INVALID_GOAL, "goal.pose.orientation: the zero quaternion is only allowed "
-                                                   "for the start (current pose)")
+            zero = which == "goal" and "zero quaternion" in exc.reason
+            why = f"{exc}; it is only allowed for the start (current pose)" if zero else str(exc)
+            raise PlanningError(PlanCode.INVALID_FRAME if frame else code, why) from None
     tol = float(req.tolerance)
     if not math.isfinite(tol) or tol < 0.0:
         raise PlanningError(PlanCode.INVALID_GOAL, f"tolerance: must be a finite value >= 0 m, got {tol}")
