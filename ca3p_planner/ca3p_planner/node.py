@@ -5,7 +5,8 @@ scene-state MarkerArray in, GetPlan requests in; path in the response, control s
 markers and path published latched, one status per request on ``/diagnostics``. Answering
 ``/plan`` never moves anything. Planning runs in a worker process; the service callback has its
 own callback group, so scene updates keep arriving while a plan is computed, and a second
-request while one runs is answered at once with code ``busy``.
+request while one runs is answered at once with code ``busy``. The service and the status
+publisher keep a burst of requests (``SERVICE_QOS``, ``STATUS_QOS``): each gets its answer and status.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from ca3p_msgs_py.codecs.plan_msgs import plan_to_path, plan_to_trajectory
 from ca3p_msgs_py.codecs.plan_request import parse_plan_request
 from ca3p_msgs_py.codecs.scene_markers import markers_to_scene
 from ca3p_msgs_py.errors import PlanCode, PlanningError
-from ca3p_msgs_py.ros.qos import LATCHED_QOS, qos_for
+from ca3p_msgs_py.ros.qos import LATCHED_QOS, SERVICE_QOS, STATUS_QOS, qos_for
 from ca3p_msgs_py.ros.spin import run_node
 from ca3p_msgs_py.scene_io import DEFAULT_SCENE, load_scene
 from diagnostic_msgs.msg import DiagnosticArray
@@ -94,10 +95,11 @@ class PlannerNode(Node):
         self.path_pub = self.create_publisher(Path, names.PLAN_PATH, LATCHED_QOS)
         self.control_pub = self.create_publisher(JointTrajectory, names.PLAN_CONTROL, LATCHED_QOS)
         self.markers_pub = self.create_publisher(MarkerArray, names.PLAN_MARKERS, LATCHED_QOS)
-        self.diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos_for(names.DIAGNOSTICS))
+        self.diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, STATUS_QOS)
         self.create_subscription(MarkerArray, g("scene_topic").value, self.on_scene, qos_for(names.SCENE_STATE),
                                  callback_group=MutuallyExclusiveCallbackGroup())
-        self.create_service(GetPlan, names.PLAN_SERVICE, self.on_plan, callback_group=ReentrantCallbackGroup())
+        self.create_service(GetPlan, names.PLAN_SERVICE, self.on_plan, qos_profile=SERVICE_QOS,
+                            callback_group=ReentrantCallbackGroup())
         self.get_logger().info(f"{READY_LOG}: scene {self.template.name}, planner {settings.planner}, "
                                f"time limit {settings.time_limit_s} s")
 

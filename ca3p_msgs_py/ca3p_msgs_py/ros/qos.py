@@ -7,6 +7,9 @@
   transient local, KEEP_LAST 1: a subscriber that starts late still gets the last message.
   The subscriber must be transient local too to receive the stored message.
 - :data:`RELIABLE_QOS`: commands, diagnostics, scene state, goal: reliable, volatile, KEEP_LAST 10.
+- :data:`SERVICE_QOS`: the ``/plan`` server: reliable, volatile, KEEP_LAST :data:`BURST_DEPTH`.
+- :data:`STATUS_QOS`: the planner's status publisher on ``/diagnostics``: :data:`RELIABLE_QOS` with
+  KEEP_LAST :data:`BURST_DEPTH` (history depth is no part of QoS matching: every reliable subscriber matches).
 - :data:`TOPIC_QOS`: the profile of every topic in :mod:`ca3p_msgs_py.names`.
 
 Example::
@@ -32,6 +35,14 @@ LATCHED_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=Dura
                          history=HistoryPolicy.KEEP_LAST, depth=1)
 RELIABLE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
                           history=HistoryPolicy.KEEP_LAST, depth=10)
+#: Requests (and their statuses) a burst may hold at once. The services default (KEEP_LAST 10) let the 11th
+#: request waiting in the server's queue push the oldest out, and that caller got no answer at all; every
+#: request is answered within milliseconds (``busy`` while a plan runs), so this depth is never filled.
+BURST_DEPTH = 1000
+SERVICE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                         history=HistoryPolicy.KEEP_LAST, depth=BURST_DEPTH)
+STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                        history=HistoryPolicy.KEEP_LAST, depth=BURST_DEPTH)
 #: /clock: what rclpy's time source subscribes with (best effort would also match).
 CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE,
                        history=HistoryPolicy.KEEP_LAST, depth=1)
