@@ -159,7 +159,7 @@ class ControllerNode(Node):
 
     def on_scene(self, msg: MarkerArray) -> None:
         try:
-            measured = markers_to_scene(msg, self.scene)
+            measured = markers_to_scene(msg, self.scene, now_ns=self.get_clock().now().nanoseconds)
         except (CodecError, SceneError, ValueError) as exc:
             self.get_logger().warning(f"scene message ignored: {exc}", throttle_duration_sec=2.0)
             return

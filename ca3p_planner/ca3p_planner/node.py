@@ -7,6 +7,8 @@ markers and path published latched, one status per request on ``/diagnostics``. 
 own callback group, so scene updates keep arriving while a plan is computed, and a second
 request while one runs is answered at once with code ``busy``. The service and the status
 publisher keep a burst of requests (``SERVICE_QOS``, ``STATUS_QOS``): each gets its answer and status.
+Scene state is decoded against the node's clock (``markers_to_scene(..., now_ns)``): a marker stamped
+ahead of it or far from the workspace is refused, and the refusal is named when the body goes stale.
 """
 
 from __future__ import annotations
@@ -130,11 +132,12 @@ class PlannerNode(Node):
         return self.get_clock().now().nanoseconds
 
     def on_scene(self, msg: MarkerArray) -> None:
-        measured = markers_to_scene(msg, self.template)
+        measured = markers_to_scene(msg, self.template, now_ns=self.now_ns())
         for line in measured.problems:
             self.get_logger().warning(f"scene state: {line}", throttle_duration_sec=5.0)
-        if measured.bodies:
-            self.service.update(measured.poses(), {n: m.stamp_ns * 1e-9 for n, m in measured.bodies.items()})
+        if measured.bodies or measured.refused:
+            self.service.update(measured.poses(), {n: m.stamp_ns * 1e-9 for n, m in measured.bodies.items()},
+                                measured.refused)
 
     def on_plan(self, request: GetPlan.Request, response: GetPlan.Response) -> GetPlan.Response:
         request_id = self.service.next_request_id()

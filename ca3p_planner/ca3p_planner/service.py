@@ -125,6 +125,7 @@ class PlanningService:
         self._lock = threading.Lock()
         self._poses = dict(template.poses())
         self._stamps: dict[str, float] = {}
+        self._refused: dict[str, str] = {}  # body name -> why its latest marker was refused (until one is taken)
         self._source = SCENE_SOURCE_FILE
         self._busy = False
         self._requests = 0
@@ -136,12 +137,21 @@ class PlanningService:
     def scene_source(self) -> str:
         return self._source
 
-    def update(self, poses: dict[str, tuple], stamps_s: dict[str, float]) -> None:
-        """Take measured poses (world) and their stamps (s, node clock) of some bodies."""
+    def update(self, poses: dict[str, tuple], stamps_s: dict[str, float], refused: dict[str, str] | None = None
+               ) -> None:
+        """Take measured poses (world) and their stamps (s, node clock) of some bodies, and the reasons why other
+        bodies' markers were refused (kept, and named when such a body is found stale or never measured)."""
         with self._lock:
             self._poses.update(poses)
             self._stamps.update(stamps_s)
+            for name in poses:
+                self._refused.pop(name, None)
+            self._refused.update(refused or {})
             self._source = SCENE_SOURCE_TOPIC
+
+    def _refusal(self, name: str) -> str:
+        why = self._refused.get(name)
+        return f"; its latest marker was refused: {why}" if why else ""
 
     def planning_scene(self, now_s: float) -> Scene:
         """The current planning scene; ``PlanningError`` (NO_SCENE / STALE_SCENE) when unusable."""
@@ -152,16 +162,19 @@ class PlanningService:
                 return self.template
             target = self.template.target.name
             if target not in self._stamps:
-                raise PlanningError(PlanCode.NO_SCENE, f"the target {target!r} has never been measured")
+                raise PlanningError(PlanCode.NO_SCENE, f"the target {target!r} has never been measured"
+                                                       f"{self._refusal(target)}")
             age = now_s - self._stamps[target]
             if age > self.settings.target_stale_s:
                 raise PlanningError(PlanCode.STALE_SCENE, f"the target's last measurement is {age:.2f} s old "
-                                                          f"(target_stale_s = {self.settings.target_stale_s} s)")
+                                                          f"(target_stale_s = {self.settings.target_stale_s} s)"
+                                                          f"{self._refusal(target)}")
             for b in self.template.obstacles:
                 if b.name in self._stamps and now_s - self._stamps[b.name] > self.settings.obstacle_stale_s:
                     raise PlanningError(PlanCode.STALE_SCENE, f"obstacle {b.name!r} was last measured "
                                         f"{now_s - self._stamps[b.name]:.1f} s ago "
-                                        f"(obstacle_stale_s = {self.settings.obstacle_stale_s} s)")
+                                        f"(obstacle_stale_s = {self.settings.obstacle_stale_s} s)"
+                                        f"{self._refusal(b.name)}")
             return self.template.with_poses(self._poses)
 
     # -- requests ---------------------------------------------------------------------------

@@ -92,3 +92,48 @@ def test_unknown_ids_and_bad_markers_are_reported_not_raised(scene):
 def test_confidence_outside_unit_interval_is_refused(scene):
     with pytest.raises(ValueError, match="confidence"):
         scene_to_markers(scene, 1, {scene.target.name: 1.5})
+
+
+def test_a_marker_stamped_ahead_of_the_receivers_clock_is_refused(scene):
+    """Seen: a target stamped in 2038, then silence, stayed fresh for ever. Beyond MAX_FUTURE_STAMP_S ahead of
+    the receiver's clock a measurement is refused and reported; within it (clock jitter) it is taken."""
+    from ca3p_msgs_py.codecs.scene_markers import MAX_FUTURE_STAMP_S
+
+    now = 1_000 * 1_000_000_000
+    ahead = now + int((MAX_FUTURE_STAMP_S + 0.01) * 1e9)
+    near = now + int((MAX_FUTURE_STAMP_S - 0.01) * 1e9)
+    year_2038 = 2_145_916_800 * 1_000_000_000
+    stamps = {scene.target.name: year_2038, scene.obstacles[0].name: ahead, scene.obstacles[1].name: near}
+    out = markers_to_scene(cdr_round_trip(scene_to_markers(scene, stamps)), scene, now_ns=now)
+    assert set(out.bodies) == {scene.obstacles[1].name}
+    text = "\n".join(out.problems)
+    assert "header.stamp" in text and "ahead" in text and scene.target.name in text
+    assert len(out.problems) == 2
+    # without a clock (a recording read offline) the stamps are taken as they are
+    assert set(markers_to_scene(scene_to_markers(scene, stamps), scene).bodies) == set(stamps)
+
+
+@pytest.mark.parametrize("x", [-1e300, -1.2, 2.0, math.inf])
+def test_a_pose_far_from_the_workspace_is_refused_with_a_message(scene, x):
+    """Seen: a fixed block reported at -1e300 was accepted and silently left the plan."""
+    from ca3p_msgs_py.codecs.scene_markers import MAX_WORKSPACE_DISTANCE_M
+
+    (xl, xh) = scene.workspace_x
+    assert x < xl - MAX_WORKSPACE_DISTANCE_M or x > xh + MAX_WORKSPACE_DISTANCE_M
+    far = scene.obstacles[-1]
+    msg = scene_to_markers(scene, 5)
+    marker = next(m for m in msg.markers if m.id == far.marker_id)
+    marker.pose.position.x = x
+    out = markers_to_scene(cdr_round_trip(msg), scene)
+    assert far.name not in out.bodies and set(out.bodies) == {b.name for b in scene.bodies} - {far.name}
+    text = "\n".join(out.problems)
+    assert "pose.position" in text and far.name in text
+
+
+def test_a_pose_just_off_the_workspace_is_still_a_measurement(scene):
+    """A body pushed over the edge (or the rod's reach beyond it) is up to a few cm out: kept."""
+    msg = scene_to_markers(scene, 5)
+    msg.markers[0].pose.position.x = scene.workspace_x[0] - 0.3
+    msg.markers[0].pose.position.y = scene.workspace_y[1] + 0.3
+    out = markers_to_scene(msg, scene)
+    assert out.problems == [] and len(out.bodies) == len(scene.bodies)

@@ -12,15 +12,18 @@ One ``Marker`` per measured body (a body never measured is left out):
   RViz and Foxglove draw uncertain bodies faint; ``color.rgb`` tells the kind apart.
 
 Decoding takes the scene file as the template: geometry, friction and goal are not on the wire.
-Markers with unknown ids, a wrong frame, a non-ADD action or NaN values are reported in
-:attr:`SceneMeasurement.problems`, never raised.
+Markers with unknown ids, a wrong frame, a non-ADD action, NaN values or a bad quaternion
+(:func:`~.pose.yaw_from_quaternion`), a pose more than :data:`MAX_WORKSPACE_DISTANCE_M` from the
+workspace or, given the receiver's clock, a stamp more than :data:`MAX_FUTURE_STAMP_S` ahead of it
+are reported in :attr:`SceneMeasurement.problems` (and the body's reason in
+:attr:`SceneMeasurement.refused`), never raised. Every node that takes scene state decodes it here.
 
 Example::
 
     from ca3p_msgs_py.codecs.scene_markers import scene_to_markers, markers_to_scene
     msg = scene_to_markers(scene, stamps_ns={"target": now_ns}, confidences={"target": 0.9})
     ...
-    measured = markers_to_scene(msg, template)       # SceneMeasurement
+    measured = markers_to_scene(msg, template, now_ns=node_clock_ns)   # SceneMeasurement
     scene_now = measured.apply(template)             # template with the measured poses
     measured.bodies["target"].stamp_ns
 """
@@ -43,6 +46,13 @@ from .time import ns_to_time, time_to_ns
 
 #: Display colour (r, g, b) of each body kind; alpha carries the confidence.
 KIND_RGB = {NS_TARGET: (0.85, 0.2, 0.15), NS_MOVABLE: (0.2, 0.45, 0.85), NS_FIXED: (0.45, 0.45, 0.45)}
+#: s: a measurement stamped further ahead of the receiver's clock is refused. It is a wrong clock or a bogus
+#: stamp, and taken it would stay "fresh" until its time comes (staleness counts from the stamp); nodes on
+#: one clock (sim time, or one host's) differ by far less.
+MAX_FUTURE_STAMP_S = 0.5
+#: m: a body measured further from the workspace rectangle is refused: no body on the table is there (a
+#: misread marker, a corrupt message); within it a body pushed over an edge is still a measurement.
+MAX_WORKSPACE_DISTANCE_M = 1.0
 
 
 @dataclass(frozen=True)
@@ -61,6 +71,7 @@ class SceneMeasurement:
     bodies: dict[str, BodyMeasurement] = field(default_factory=dict)
     unknown_ids: list[int] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)  # one line per marker that was skipped or suspicious
+    refused: dict[str, str] = field(default_factory=dict)  # body name -> why its marker was not taken
 
     def poses(self) -> dict[str, tuple[float, float, float]]:
         return {name: m.pose for name, m in self.bodies.items()}
@@ -128,8 +139,19 @@ def scene_to_markers(scene: Scene, stamps_ns: dict[str, int] | int, confidences:
     return out
 
 
-def markers_to_scene(msg: MarkerArray, template: Scene, frame_id: str = WORLD_FRAME) -> SceneMeasurement:
-    """Decode a scene-state ``MarkerArray`` against the ``template`` scene (matched by marker id)."""
+def workspace_distance(template: Scene, x: float, y: float) -> float:
+    """Distance (m) of the point ``(x, y)`` in ``world`` from the template's workspace rectangle (0 inside)."""
+    (xl, xh), (yl, yh) = template.workspace_x, template.workspace_y
+    return math.hypot(max(xl - x, 0.0, x - xh), max(yl - y, 0.0, y - yh))
+
+
+def markers_to_scene(msg: MarkerArray, template: Scene, frame_id: str = WORLD_FRAME,
+                     now_ns: int | None = None) -> SceneMeasurement:
+    """Decode a scene-state ``MarkerArray`` against the ``template`` scene (matched by marker id).
+
+    ``now_ns``: the receiver's clock (ns, sim time under ``use_sim_time``); given, a marker stamped more than
+    :data:`MAX_FUTURE_STAMP_S` ahead of it is refused. None (a recording read offline): stamps are not judged.
+    """
     out = SceneMeasurement()
     for i, m in enumerate(msg.markers):
         where = f"markers[{i}] (id {m.id}, ns {m.ns!r})"
@@ -140,21 +162,11 @@ def markers_to_scene(msg: MarkerArray, template: Scene, frame_id: str = WORLD_FR
             out.unknown_ids.append(int(m.id))
             out.problems.append(f"{where}: marker id {m.id} is not in scene {template.name!r}")
             continue
-        frame = m.header.frame_id.lstrip("/")
-        if frame != frame_id:
-            out.problems.append(f"{where}: header.frame_id must be {frame_id!r}, got {m.header.frame_id!r}")
-            continue
-        try:
-            pose = planar_from_pose(m.pose, f"markers[{i}].pose")
-        except ValueError as exc:
-            out.problems.append(f"{where}: {exc}")
-            continue
-        if pose is None:
-            out.problems.append(f"{where}: pose.orientation is the zero quaternion")
-            continue
-        conf = float(m.color.a)
-        if not math.isfinite(conf) or not 0.0 <= conf <= 1.0:
-            out.problems.append(f"{where}: color.a (confidence) must be in [0, 1], got {conf}")
+        where = f"markers[{i}] (id {m.id}, body {body.name!r})"
+        pose, why = _measured_pose(m, i, template, frame_id, now_ns)
+        if why is not None:
+            out.problems.append(f"{where}: {why}")
+            out.refused[body.name] = why
             continue
         if m.ns != body.kind:
             out.problems.append(f"{where}: ns {m.ns!r} but body {body.name!r} is {body.kind} in the template")
@@ -166,5 +178,30 @@ def markers_to_scene(msg: MarkerArray, template: Scene, frame_id: str = WORLD_FR
                                 f"{list(body.shape.size)} (template geometry used)")
         if body.name in out.bodies:
             out.problems.append(f"{where}: a second marker of body {body.name!r} (the later one is used)")
-        out.bodies[body.name] = BodyMeasurement(pose, time_to_ns(m.header.stamp), conf)
+        out.bodies[body.name] = BodyMeasurement(pose, time_to_ns(m.header.stamp), float(m.color.a))
+        out.refused.pop(body.name, None)
     return out
+
+
+def _measured_pose(m: Marker, i: int, template: Scene, frame_id: str, now_ns: int | None) -> tuple[tuple | None,
+                                                                                                  str | None]:
+    """``(planar pose, None)`` of marker ``i``, or ``(None, why it is no measurement)``."""
+    frame = m.header.frame_id.lstrip("/")
+    if frame != frame_id:
+        return None, f"header.frame_id must be {frame_id!r}, got {m.header.frame_id!r}"
+    try:
+        pose = planar_from_pose(m.pose, f"markers[{i}].pose")
+    except ValueError as exc:  # CodecError: NaN, or a zero / overflowing quaternion
+        return None, str(exc)
+    off = workspace_distance(template, pose[0], pose[1])
+    if off > MAX_WORKSPACE_DISTANCE_M:
+        return None, (f"markers[{i}].pose.position ({pose[0]:.4g}, {pose[1]:.4g}) m is {off:.3g} m from the "
+                      f"workspace (at most MAX_WORKSPACE_DISTANCE_M = {MAX_WORKSPACE_DISTANCE_M} m)")
+    conf = float(m.color.a)
+    if not math.isfinite(conf) or not 0.0 <= conf <= 1.0:
+        return None, f"color.a (confidence) must be in [0, 1], got {conf}"
+    ahead_ns = time_to_ns(m.header.stamp) - int(now_ns) if now_ns is not None else 0
+    if ahead_ns > MAX_FUTURE_STAMP_S * 1e9:
+        return None, (f"header.stamp is {ahead_ns * 1e-9:.3f} s ahead of the receiver's clock "
+                      f"({int(now_ns) * 1e-9:.3f} s; at most MAX_FUTURE_STAMP_S = {MAX_FUTURE_STAMP_S} s)")
+    return pose, None
