@@ -1,5 +1,7 @@
 """``ca3p-bringup`` (``ros2 run ca3p_bringup bringup``): run the CA3P node set on a scene, end to end.
 
+First removes the Fast DDS shared memory that killed processes left in /dev/shm (and says how much)
+and marks its ``ROS_DOMAIN_ID`` as in use (:func:`start_up_checks`).
 Starts the recorder (``ca3p-record``, its own process) and the nodes of ``--nodes`` (sim,
 perception, planner, controller), each a separate process via
 :func:`ca3p_msgs_py.process.start_node` with its package's ``config/*.yaml`` and the overrides;
@@ -387,6 +389,34 @@ class Bringup:
         return summary
 
 
+def start_up_checks(env: dict | None = None):
+    """Before the bringup's own participant exists: clean stale shared memory, mark the ROS domain as used.
+
+    Removes the Fast DDS segments and ports whose owner is gone (a bringup or node killed with SIGKILL
+    leaves ~17.5 MB a participant; :func:`~ca3p_msgs_py.process.clean_shared_memory` never touches a
+    live one) and says how much. Claims ``ROS_DOMAIN_ID`` (default 0) through its lock file, so a test
+    session does not reserve this domain while the run goes on; warns when another process holds it.
+    Returns the claim (keep it referenced: releasing it frees the domain).
+    """
+    import os
+
+    from ca3p_msgs_py.environment import claim_domain_id
+    from ca3p_msgs_py.process import clean_shared_memory
+
+    env = os.environ if env is None else env
+    print(f"[bringup] {clean_shared_memory().message()}", flush=True)
+    try:
+        domain_id = int(env.get("ROS_DOMAIN_ID") or 0)
+        claim = claim_domain_id(domain_id, env)
+    except (ValueError, OSError):
+        return None  # rclpy reports a bad ROS_DOMAIN_ID itself
+    if not claim.held and not claim.inherited:
+        print(f"[bringup] warning: ROS domain {domain_id} is reserved by another process "
+              f"(pid {claim.holder or '?'}, {claim.path}): its nodes and this run's can talk to each other",
+              flush=True)
+    return claim
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``ca3p-bringup`` / ``bringup``; returns the exit code."""
     import rclpy
@@ -407,6 +437,7 @@ def main(argv: list[str] | None = None) -> int:
     cfg.out.mkdir(parents=True, exist_ok=True)
     stop = StopEvent()  # set by the signal handlers
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
+    domain_claim = start_up_checks()  # noqa: F841 - held (the domain marked as used) until this process ends
     apply_to_current_process()
     rclpy.init(args=["ca3p_bringup"], signal_handler_options=SignalHandlerOptions.NO)
     run = Bringup(cfg, scene, stop)

@@ -184,11 +184,46 @@ def start_node(command: str | list[str], *, name: str, env: dict | None = None, 
     return NodeProcess(argv, name=name, env=child_env, log_path=log_path)
 
 
-def lock_held(path: Path) -> bool:
-    """True when some process holds a ``flock`` on ``path`` (how Fast DDS marks a live file).
+PROC_LOCKS = Path("/proc/locks")
 
-    False when the file is free or gone; the file is never created.
+
+def flock_holders(proc_locks: Path = PROC_LOCKS) -> dict[tuple[int, int, int], set[int]] | None:
+    """Every ``flock`` lock on this machine: ``(device major, minor, inode) -> holder pids``.
+
+    Read from ``/proc/locks`` (one line per lock or waiter: ``1: FLOCK ADVISORY WRITE 7042
+    00:1c:3172 0 EOF``; waiters, marked ``->``, hold nothing and are left out). Reading it takes no
+    lock, so a check never gets in the way of a process that is locking the file at that moment
+    (a trial ``flock`` would: Fast DDS gives up on a lock file it cannot lock). A pid is 0 for a holder
+    outside this pid namespace. None when ``/proc/locks`` cannot be read.
     """
+    try:
+        text = proc_locks.read_text()
+    except OSError:
+        return None
+    holders: dict[tuple[int, int, int], set[int]] = {}
+    for line in text.splitlines():
+        fields = line.split()
+        if len(fields) < 6 or fields[1] == "->" or fields[1] != "FLOCK":
+            continue
+        try:
+            major, minor, inode = fields[5].split(":")
+            key = (int(major, 16), int(minor, 16), int(inode))
+            holders.setdefault(key, set()).add(int(fields[4]))
+        except ValueError:
+            continue
+    return holders
+
+
+def _file_key(path: Path) -> tuple[int, int, int] | None:
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return os.major(st.st_dev), os.minor(st.st_dev), st.st_ino
+
+
+def _trial_lock_held(path: Path) -> bool:
+    """Whether a non-blocking exclusive ``flock`` on ``path`` fails (where ``/proc/locks`` is missing)."""
     try:
         fd = os.open(path, os.O_RDWR)
     except FileNotFoundError:
@@ -205,51 +240,96 @@ def lock_held(path: Path) -> bool:
         os.close(fd)
 
 
-def clean_shared_memory(only_unlocked: bool = True, min_age_s: float = 2.0, shm_dir: Path = SHM_DIR) -> list[Path]:
-    """Remove stale Fast DDS shared-memory files; returns the removed paths.
+def lock_held(path: Path, holders: dict | None = None) -> bool:
+    """True when some live process holds a ``flock`` on ``path`` (how Fast DDS marks a live file).
+
+    Fast DDS keeps an exclusive (``_el``) or shared (``_sl``) ``flock`` on a lock file beside each
+    segment and port for as long as the owning process lives; the kernel drops it when the process
+    dies, even by SIGKILL. Looked up in ``holders`` (:func:`flock_holders`, read now when None);
+    without ``/proc/locks`` a trial ``flock`` decides. False when the file is gone; never created.
+    """
+    key = _file_key(path)
+    if key is None:
+        return False
+    if holders is None:
+        holders = flock_holders()
+    if holders is None:
+        return _trial_lock_held(path)
+    return key in holders
+
+
+def held_shared_memory(pid: int, shm_dir: Path = SHM_DIR) -> list[Path]:
+    """The Fast DDS lock files (``fastrtps_*_el``/``_sl``) in ``shm_dir`` that process ``pid`` holds now."""
+    holders = flock_holders() or {}
+    out = []
+    for entry in sorted(os.listdir(shm_dir)):
+        if _SEGMENT_LOCK.match(entry) or _PORT_LOCK.match(entry):
+            key = _file_key(shm_dir / entry)
+            if key is not None and pid in holders.get(key, ()):
+                out.append(shm_dir / entry)
+    return out
+
+
+class RemovedFiles(list):
+    """The paths :func:`clean_shared_memory` removed (a list of ``Path``) and their total size."""
+
+    def __init__(self, paths=(), nbytes: int = 0):
+        super().__init__(paths)
+        self.nbytes = int(nbytes)  # bytes, as ``stat`` gave them just before removal
+
+    def message(self) -> str:
+        """``removed N stale Fast DDS shared-memory files (X MB)`` (MB = 1e6 bytes)."""
+        return f"removed {len(self)} stale Fast DDS shared-memory files ({self.nbytes / 1e6:.1f} MB)"
+
+
+def _unlink(path: Path, removed: RemovedFiles) -> None:
+    try:
+        size = path.stat().st_size
+        path.unlink()
+    except FileNotFoundError:
+        return
+    removed.append(path)
+    removed.nbytes += size
+
+
+def clean_shared_memory(only_unlocked: bool = True, min_age_s: float = 2.0, shm_dir: Path = SHM_DIR) -> RemovedFiles:
+    """Remove stale Fast DDS shared-memory files; returns the removed paths (:class:`RemovedFiles`).
 
     A segment ``fastrtps_<16 hex>`` and a port ``fastrtps_port<N>`` (with ``sem.fastrtps_port<N>_mutex``)
-    are stale when no process holds their ``_el``/``_sl`` lock file (``flock``, as ``fastdds shm
-    clean`` checks) and the lock file is older than ``min_age_s`` (so a participant that is just
-    being created is left alone). ``only_unlocked=False`` removes every ``fastrtps_*`` file whatever
-    its lock: only for a machine where no DDS process runs.
+    are stale when no process holds any of their ``_el``/``_sl`` lock files (:func:`lock_held`, the rule
+    ``fastdds shm clean`` applies to each lock file) and every lock file is older than ``min_age_s`` (a
+    participant creates its lock file, then locks it: a younger one may belong to a process that is just
+    starting). Files of a live process are never touched. ``only_unlocked=False`` removes every
+    ``fastrtps_*`` file whatever its
+    lock: only for a machine where no DDS process runs.
     """
+    removed = RemovedFiles()
     try:
         entries = sorted(os.listdir(shm_dir))
     except FileNotFoundError:
-        return []
-    removed: list[Path] = []
-    now = time.time()
+        return removed
+    holders = flock_holders() if only_unlocked else None
+    locks: dict[str, list[Path]] = {}  # segment or port file name -> its lock files
     for entry in entries:
-        is_segment, is_port = bool(_SEGMENT_LOCK.match(entry)), bool(_PORT_LOCK.match(entry))
-        if not (is_segment or is_port):
-            continue
-        lock = shm_dir / entry
+        if _SEGMENT_LOCK.match(entry) or _PORT_LOCK.match(entry):
+            locks.setdefault(entry[:-3], []).append(shm_dir / entry)
+    now = time.time()
+    for base, lock_files in locks.items():
         if only_unlocked:
             try:
-                if now - lock.stat().st_mtime < min_age_s:
+                if any(now - lock.stat().st_mtime < min_age_s for lock in lock_files):
                     continue
-            except FileNotFoundError:
+            except FileNotFoundError:  # its owner is closing it right now
                 continue
-            if lock_held(lock):
+            if any(lock_held(lock, holders) for lock in lock_files):
                 continue
-        base = entry[:-3]
-        victims = [shm_dir / base, lock]
-        if is_port:
-            victims.append(shm_dir / f"sem.{base}_mutex")
-        for v in victims:
-            try:
-                v.unlink()
-                removed.append(v)
-            except FileNotFoundError:
-                pass
+        _unlink(shm_dir / base, removed)
+        for lock in lock_files:
+            _unlink(lock, removed)
+        if base.startswith("fastrtps_port"):
+            _unlink(shm_dir / f"sem.{base}_mutex", removed)
     if not only_unlocked:
         for entry in entries:
             if entry.startswith(("fastrtps_", "sem.fastrtps_")):
-                p = shm_dir / entry
-                try:
-                    p.unlink()
-                    removed.append(p)
-                except FileNotFoundError:
-                    pass
+                _unlink(shm_dir / entry, removed)
     return removed

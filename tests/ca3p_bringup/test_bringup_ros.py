@@ -9,13 +9,14 @@ import os
 import re
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
 import pytest
 import yaml
 from ca3p_bringup.bag_reader import Recording
-from ca3p_msgs_py.process import lock_held, resolve_executable
+from ca3p_msgs_py.process import held_shared_memory, lock_held, resolve_executable
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -156,3 +157,74 @@ def test_sigkill_of_the_bringup_ends_its_nodes_and_closes_the_recording(processe
     rec = Recording(out / "run.mcap")
     assert rec.complete, rec.recovery_error  # the recorder got SIGTERM and wrote its summary
     assert any(channel.topic == "/goal_pose" for _, channel, _ in rec.iter_messages(topics=["/goal_pose"]))
+
+
+def _scene_state_arrives(timeout: float = 20.0) -> bool:
+    """Whether a /scene/state message reaches a fresh subscriber in this process within ``timeout`` s."""
+    import rclpy
+    from ca3p_msgs_py.ros.qos import qos_for
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from visualization_msgs.msg import MarkerArray
+
+    from ca3p_msgs_py import names
+
+    ctx = Context()
+    rclpy.init(context=ctx)
+    try:
+        node = rclpy.create_node("ca3p_test_scene_sub", context=ctx)
+        got = []
+        node.create_subscription(MarkerArray, names.SCENE_STATE, got.append, qos_for(names.SCENE_STATE))
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        deadline = time.monotonic() + timeout
+        while not got and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.1)
+        ex.shutdown()
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=ctx)
+    return bool(got)
+
+
+def test_the_next_bringup_removes_what_a_killed_one_left_and_keeps_a_live_nodes(processes, tmp_path):
+    """A bringup killed with SIGKILL leaves its own Fast DDS segments and ports in /dev/shm (its nodes end
+    cleanly through die_with_parent); the next bringup removes them at start and says so, while a node that
+    runs meanwhile keeps its files and goes on talking."""
+    scene_pub = Path(__file__).resolve().parents[1] / "ca3p_msgs_py" / "_scene_pub.py"
+    survivor = processes.start([sys.executable, str(scene_pub), "paper_scene0"], name="survivor")
+    assert survivor.wait_for_output("publishing", 30.0), survivor.log_text()
+    survivor_started = time.monotonic()
+    first = _start_bringup(processes, tmp_path / "first", "--no-record")
+    _wait_text(first, "goal sent")
+    own = held_shared_memory(first.pid)
+    assert any(not p.name.startswith("fastrtps_port") for p in own), f"no segment of the bringup: {own}"
+    own_files = own + [p.with_name(p.name[:-3]) for p in own]
+    sim = _pids(first)["sim"]
+    first.popen.send_signal(signal.SIGKILL)
+    assert first.wait(10.0) == -signal.SIGKILL
+    segments = [p for p in own_files if p.name.startswith("fastrtps_") and not p.name.startswith("fastrtps_port")
+                and not p.name.endswith("_el")]
+    assert all(p.exists() for p in segments), "SIGKILL is expected to leave the bringup's own segments"
+    assert not any(lock_held(p) for p in own), "a lock of the killed bringup is still held"
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline and os.path.exists(f"/proc/{sim}"):
+        time.sleep(0.2)
+    theirs = held_shared_memory(survivor.pid)
+    assert theirs, "the live node holds no Fast DDS lock file"
+    time.sleep(max(0.0, 3.0 - (time.monotonic() - survivor_started)))  # its files older than the cleaner's min age
+
+    # (another suite's clean-up on this machine may remove some of them first: so no count of the bringup's here)
+    second = _start_bringup(processes, tmp_path / "second", "--no-record")
+    _wait_text(second, "stale Fast DDS shared-memory files", 60.0)
+    assert re.search(r"\[bringup\] removed \d+ stale Fast DDS shared-memory files \(\d+\.\d MB\)", second.log_text())
+    assert not [p for p in segments if p.exists()], "the killed bringup's segments are still there"
+    # its ports are gone, or taken again by a live participant (port numbers are reused within a domain)
+    assert not [p for p in own if p.name.startswith("fastrtps_port") and p.exists() and not lock_held(p)]
+    assert set(theirs) <= set(held_shared_memory(survivor.pid)), "a live node's lock files were touched"
+    assert all(p.with_name(p.name[:-3]).exists() for p in theirs), "a live node's segment or port was removed"
+    assert survivor.poll() is None and _scene_state_arrives(), survivor.log_text()
+    _wait_text(second, "goal sent")
+    second.popen.send_signal(signal.SIGINT)
+    assert second.wait(60.0) == 130, second.log_text()
+    assert survivor.stop() == 0, survivor.log_text()

@@ -14,7 +14,15 @@ from pathlib import Path
 
 import pytest
 from ca3p_msgs_py.environment import BOOTSTRAP_GUARD, fastdds_profile_path, ros_environment
-from ca3p_msgs_py.process import StopEvent, clean_shared_memory, resolve_executable, start_node
+from ca3p_msgs_py.process import (
+    StopEvent,
+    clean_shared_memory,
+    flock_holders,
+    held_shared_memory,
+    lock_held,
+    resolve_executable,
+    start_node,
+)
 from ca3p_msgs_py.testing import ProcessGroup
 
 HERE = Path(__file__).resolve().parent
@@ -112,8 +120,8 @@ def test_stop_ends_the_whole_process_group(tmp_path):
         pytest.fail(f"grandchild {grandchild} outlived its group")
 
 
-def _touch(path: Path, age_s: float = 60.0) -> None:
-    path.write_bytes(b"")
+def _touch(path: Path, age_s: float = 60.0, size: int = 0) -> None:
+    path.write_bytes(b"x" * size)
     t = time.time() - age_s
     os.utime(path, (t, t))
 
@@ -121,7 +129,7 @@ def _touch(path: Path, age_s: float = 60.0) -> None:
 def test_clean_shared_memory_removes_only_unlocked_files(tmp_path):
     stale, live, young = "fastrtps_0123456789abcdef", "fastrtps_fedcba9876543210", "fastrtps_00000000000000aa"
     for seg in (stale, live, young):
-        _touch(tmp_path / seg)
+        _touch(tmp_path / seg, size=300_000)
         _touch(tmp_path / f"{seg}_el", age_s=0.0 if seg == young else 60.0)
     for port in ("fastrtps_port7411", "fastrtps_port7413"):
         for suffix in ("", "_el"):
@@ -135,9 +143,12 @@ def test_clean_shared_memory_removes_only_unlocked_files(tmp_path):
         p = holder.start([PY, "-c", code, str(tmp_path / f"{live}_el"), str(tmp_path / "fastrtps_port7413_el")],
                          name="holder")
         assert holder.wait_for_log(p, "locked"), holder.logs()
-        removed = {x.name for x in clean_shared_memory(shm_dir=tmp_path)}
+        result = clean_shared_memory(shm_dir=tmp_path)
+        removed = {x.name for x in result}
         assert removed == {stale, f"{stale}_el", "fastrtps_port7411", "fastrtps_port7411_el",
                            "sem.fastrtps_port7411_mutex"}
+        assert result.nbytes == 300_000
+        assert result.message() == "removed 5 stale Fast DDS shared-memory files (0.3 MB)"
         left = set(os.listdir(tmp_path))
         assert {live, f"{live}_el", young, f"{young}_el", "fastrtps_port7413", "unrelated_file"} <= left
         with open(tmp_path / f"{live}_el", "ab") as f, pytest.raises(OSError):
@@ -145,6 +156,25 @@ def test_clean_shared_memory_removes_only_unlocked_files(tmp_path):
     finally:
         holder.stop_all()
     assert {x.name for x in clean_shared_memory(shm_dir=tmp_path, min_age_s=0.0)} >= {live, young}
+
+
+def test_lock_holders_are_read_from_proc_locks_without_locking(tmp_path):
+    """The liveness check of a Fast DDS lock file reads /proc/locks: it names the holder and takes no lock itself
+    (a trial flock, as ``fastdds shm clean`` does, makes a participant that locks the file at that moment fail)."""
+    lock = tmp_path / "fastrtps_0123456789abcdef_el"
+    lock.write_bytes(b"")
+    code = ("import fcntl, sys, time; f = open(sys.argv[1], 'ab'); fcntl.flock(f, fcntl.LOCK_EX);"
+            "print('locked', flush=True); time.sleep(60)")
+    with ProcessGroup(log_dir=tmp_path / "logs") as group:
+        p = group.start([PY, "-c", code, str(lock)], name="holder")
+        assert group.wait_for_log(p, "locked"), group.logs()
+        st = lock.stat()
+        holders = flock_holders()
+        assert holders is not None and p.pid in holders[(os.major(st.st_dev), os.minor(st.st_dev), st.st_ino)]
+        assert lock_held(lock) and held_shared_memory(p.pid, shm_dir=tmp_path) == [lock]
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(10)
+    assert not lock_held(lock) and held_shared_memory(p.pid, shm_dir=tmp_path) == []
 
 
 def _segments() -> set[str]:
@@ -168,7 +198,8 @@ def test_killed_node_leaves_shared_memory_that_is_cleaned_and_a_live_one_keeps_i
         os.killpg(doomed.pid, signal.SIGKILL)
         doomed.wait(10)
         assert doomed_segments <= _segments()  # SIGKILL leaves them behind
-        clean_shared_memory(min_age_s=0.0)
+        time.sleep(2.5)  # older than clean_shared_memory's min_age_s (so others' just-created files stay alone)
+        clean_shared_memory()
         assert not (doomed_segments & _segments())
         assert survivor_segments <= _segments() and survivor.poll() is None
         assert survivor.stop() == 0, group.logs()
