@@ -50,6 +50,13 @@ from .ros_qos import record_from_profile, request_for_offers
 IMAGE_TYPE = "sensor_msgs/msg/Image"
 COMPRESSED_TYPE = "sensor_msgs/msg/CompressedImage"
 DEFAULT_EXCLUDE = ("/rosout", "/parameter_events")
+#: Bound on a CA3P run's recording: MCAP file bytes (every topic) per recorded camera image (PNG, 640x480).
+#: Per image, not per sim minute: the images are most of the file and their number per sim second is fixed,
+#: while the machine's load changes how much wall-timed traffic a sim second holds. Measured on paper_scene0
+#: without the debug image: 63 kB per image (28.0 MB, 443 images of 59-85 kB PNG, 29.5 sim s). The bound holds
+#: even if every image were as large as the largest and zstd gained nothing; a raw 640x480 rgb8 image (922 kB)
+#: or the debug image recorded too (about twice the bytes) breaks it.
+MAX_RECORDING_BYTES_PER_FRAME = 100_000
 
 
 class _Entry:

@@ -21,8 +21,10 @@ factor 1; the controller plans and tracks on perception's ``/scene/state`` (the 
    the recorded CameraInfo stamps and ``/clock``), and the target's last ground-truth pose in the
    recording (``/sim/scene/ground_truth``, not only the bringup's own judgement) within the scene's
    ``goal.execution_tolerance``;
-2. the recording passes ``pymcap-cli doctor`` (exit code 0) and is smaller than
-   :data:`MAX_MB_PER_SIM_MINUTE` MB per minute of recorded sim time (measured: see the constant);
+2. the recording passes ``pymcap-cli doctor`` (exit code 0) and holds at most
+   :data:`~ca3p_bringup.record_node.MAX_RECORDING_BYTES_PER_FRAME` bytes per recorded camera image
+   (the whole file over the number of ``/camera/image_raw/compressed`` messages: what the run recorded,
+   not how fast the machine ran it);
 3. it reads back (:class:`~ca3p_bringup.bag_reader.Recording`) with the planned topics (``/plan/path``,
    ``/plan/control``) and the executed ones (``/pusher/cmd_vel``, ``/sim/scene/ground_truth``,
    ``/scene/state``), and the recorded plan decodes to a path that ends within the goal tolerance;
@@ -50,6 +52,7 @@ from pathlib import Path
 import pytest
 from ca3p_bringup.bag_reader import Recording
 from ca3p_bringup.bringup_config import node_launch, parse_command_line
+from ca3p_bringup.record_node import MAX_RECORDING_BYTES_PER_FRAME
 from ca3p_msgs_py.process import resolve_executable
 from ca3p_msgs_py.scene_io import load_scene
 
@@ -62,12 +65,6 @@ CAMERA_RATE = 15.0  # Hz of sim time
 #: each 5-20 s of planning); the limit leaves room for two replans that time out (50 s each).
 TIME_LIMIT = 240.0
 BRINGUP_WALL_TIMEOUT = 600.0  # s; the bringup's own limits (ready 90 s wall, TIME_LIMIT sim) end it before
-#: Recording size bound, MB (1e6 bytes) per minute of sim time in the file (first to last /clock).
-#: Measured on this scene without the debug image: 22.9 MB for 46.4 sim s (30 MB/min, pushing) and
-#: 24.3 MB for 91.3 sim s (16 MB/min, mostly standing still); the camera's PNG images are 88 % of the
-#: message bytes (the zstd chunks halve the file again). With the debug image (the bringup's default) it is
-#: about twice that: 36.1 MB for 21.2 sim s on ur5_tabletop (102 MB/min).
-MAX_MB_PER_SIM_MINUTE = 60.0
 MIN_MATCHED_FRAMES = 100  # image stamps in both the recording and the replay's perception output
 MIN_MATCHED_FRACTION = 0.9  # of the recorded scene states
 POSE_TOL_M = 0.5e-3
@@ -198,8 +195,14 @@ def check_run(processes, scene, out: Path, code: int, bringup_args: list[str]) -
     rate = (len(info_stamps) - 1) / (info_stamps[-1] - info_stamps[0])
     assert 10.0 <= rate <= CAMERA_RATE * 1.05, f"camera at {rate:.2f} Hz of sim time (recorded CameraInfo stamps)"
     assert sim_minutes > summary["time_to_goal_s"] / 60.0
-    mb = run_mcap.stat().st_size / 1e6
-    assert mb < MAX_MB_PER_SIM_MINUTE * sim_minutes, f"{mb:.1f} MB for {sim_minutes * 60:.1f} sim s"
+    image_sizes = [len(m.data) for _s, _c, m in rec.iter_messages(topics=["/camera/image_raw/compressed"])]
+    file_bytes = run_mcap.stat().st_size
+    assert image_sizes, "no camera image recorded"
+    per_frame = file_bytes / len(image_sizes)
+    size_note = (f"{file_bytes / 1e6:.1f} MB, {len(image_sizes)} images ({sum(image_sizes) / 1e6:.1f} MB of PNG, "
+                 f"{min(image_sizes)}-{max(image_sizes)} B each), {sim_minutes * 60:.1f} sim s: "
+                 f"{per_frame:.0f} B per image")
+    assert per_frame <= MAX_RECORDING_BYTES_PER_FRAME, f"{size_note} > {MAX_RECORDING_BYTES_PER_FRAME}"
 
     # 3. planned and executed topics read back
     info = rec.info()
