@@ -11,7 +11,8 @@ diagonal retreat up and back, lift above the bodies, move over the next face's p
 ``contact`` and ``push`` again), ``retreat`` (final retreat and lift), ``done``; ``failed`` with an explicit
 :class:`Failure` and ``replan_needed``. A rod that does not move while commanded (free motion and the slow
 approach) fails with ``blocked`` after ``stuck_time``.
-Speeds: ``free_speed`` in free motion, ``approach_speed`` while closing in, ``contact_speed_limit`` while pushing.
+Speeds: ``free_speed`` in free motion, ``approach_speed`` while closing in, ``contact_speed_limit`` while pushing;
+every command's 3-D speed is clamped to ``free_speed``, and to ``contact_speed_limit`` while pushing.
 
 World frame, SI; rod commands are the rod tip's velocity (x, y, z) in ``world``. No ROS in here.
 """
@@ -29,8 +30,12 @@ from ca3p_planner.mechanics import ROD_RADIUS, PushedBody
 
 from .estimator import StateEstimator
 from .mpc import FamilyMPC, MPCConfig, rod_velocity_world
+from .plan_check import PlanRejected, check_control_sequence, check_plan
 from .retime import Segment, segments_from_plan
-from .rod_motion import follow_waypoints, segment_polygon_distance
+from .rod_motion import clamp_speed, follow_waypoints, segment_polygon_distance
+
+__all__ = ["Command", "ExecutorConfig", "Failure", "Measurement", "Phase", "PlanExecutor", "PlanRejected",
+           "check_plan"]
 
 
 class Phase(enum.StrEnum):
@@ -50,10 +55,6 @@ class Failure(enum.StrEnum):
     NO_CONTACT = "no_contact"  # the slow approach travelled its limit without touching
     STALE_PERCEPTION = "stale_perception"  # no camera frame for too long
     BLOCKED = "blocked"  # free motion (or the slow approach) commanded but the rod does not move
-
-
-class PlanRejected(ValueError):
-    """The executor refuses a plan: not the one it asked for, or its start is far from the current state."""
 
 
 @dataclass
@@ -149,23 +150,6 @@ class Command:
         return self.phase is Phase.DONE
 
 
-def check_plan(plan: Plan, expected_plan_id: int | None, target_pose, cfg: ExecutorConfig) -> None:
-    """Raise :class:`PlanRejected` unless ``plan`` is the one asked for and starts near ``target_pose``."""
-    if expected_plan_id is not None and int(plan.plan_id) != int(expected_plan_id):
-        raise PlanRejected(f"plan_id {plan.plan_id} is not the requested plan {expected_plan_id}")
-    if len(plan.steps) < 2:
-        raise PlanRejected(f"plan has {len(plan.steps)} steps; nothing to execute")
-    p = np.asarray(target_pose, float)
-    if p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise PlanRejected(f"current target pose must be 3 finite numbers, got {target_pose!r}")
-    s0 = np.asarray(plan.steps[0].pose, float)
-    dp, da = float(np.hypot(*(p[:2] - s0[:2]))), abs(float(wrap_angle(p[2] - s0[2])))
-    if dp > cfg.start_position_tolerance or da > cfg.start_angle_tolerance:
-        raise PlanRejected(f"plan starts at {s0.round(4).tolist()}, {dp:.3f} m / {da:.3f} rad from the current "
-                           f"target pose {p.round(4).tolist()} (tolerance {cfg.start_position_tolerance} m / "
-                           f"{cfg.start_angle_tolerance} rad)")
-
-
 class PlanExecutor:
     """Executes one plan. ``start`` once, then ``tick`` at the control rate until done or failed."""
 
@@ -173,6 +157,7 @@ class PlanExecutor:
                  expected_plan_id: int | None = None, mpc: FamilyMPC | None = None):
         self.body, self.plan, self.cfg = body, plan, config or ExecutorConfig()
         self.expected_plan_id = expected_plan_id
+        check_control_sequence(plan, body)  # raises PlanRejected naming the field
         self.segments: list[Segment] = segments_from_plan(plan, body, self.cfg.push_speed)
         self.mpc = mpc or FamilyMPC(body, self.cfg.mpc)
         self.estimator = StateEstimator(body)
@@ -281,6 +266,10 @@ class PlanExecutor:
             cmd.velocity = v
         if self.phase in (Phase.APPROACH, Phase.SWITCH, Phase.CONTACT, Phase.RETREAT):
             self._check_progress(float(t), rod, cmd)
+        # the 3-D speed limit, whatever produced the command (a height correction adds to the motion in the plane)
+        pushing = self.phase is Phase.PUSH
+        cmd.velocity = clamp_speed(cmd.velocity, min(self.cfg.free_speed, self.cfg.contact_speed_limit)
+                                   if pushing else self.cfg.free_speed)
         cmd.phase, cmd.segment = self.phase, self.segment
         cmd.compute_time = time.perf_counter() - t0
         cmd.missed_deadline = cmd.compute_time > self.cfg.control_period

@@ -38,6 +38,24 @@ def segment_polygon_distance(a, b, poly) -> float:
     return float(min(d1, d2, d3))
 
 
+def clamp_speed(velocity, limit: float) -> np.ndarray:
+    """``velocity`` (3,) m/s scaled down, direction kept, so that its 3-D norm is at most ``limit`` m/s; zeros
+    when it is not finite (a command that cannot be trusted stops the rod)."""
+    v = np.asarray(velocity, float).reshape(3)
+    limit = max(float(limit), 0.0)
+    if not np.all(np.isfinite(v)):
+        return np.zeros(3)
+    with np.errstate(over="ignore"):
+        speed = float(np.linalg.norm(v))
+    if speed <= limit:
+        return v
+    unit = v / np.max(np.abs(v))  # scaled first: the norm of huge finite components overflows
+    out = unit * (limit / float(np.linalg.norm(unit)))
+    while float(np.linalg.norm(out)) > limit:  # rounding: never a hair above the limit
+        out = out * (1.0 - 1e-15)
+    return out
+
+
 def follow_waypoints(wps: list, rod, tol: float, period: float) -> np.ndarray | None:
     """Rod velocity (m/s) towards the first of ``wps`` ((point (3,), speed m/s) pairs, popped when within
     ``tol`` m), slowed to arrive in one control ``period`` s; None once the list is empty."""

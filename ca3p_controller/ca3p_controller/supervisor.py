@@ -2,7 +2,8 @@
 
 One run per goal. The supervisor asks for a plan (the node calls ``/plan``), accepts only the plan
 it asked for (the id the ``/plan`` response carried, and a start near the current state, checked
-by :func:`~ca3p_controller.executor.check_plan`), executes it with a
+by :func:`~ca3p_controller.plan_check.check_plan`; a malformed control sequence is refused with the
+field named, :func:`~ca3p_controller.plan_check.check_control_sequence`), executes it with a
 :class:`~ca3p_controller.executor.PlanExecutor`, and asks for a new plan from the current state
 when the executor reports a failure (tracking error, contact lost, obstacle far from its
 prediction, no contact). Plan failures and replans are bounded; past the bound the run fails
@@ -23,7 +24,9 @@ the planner's own staleness check passes.
 
 A run succeeds when the executed plan ends (rod retreated) with the target within ``goal_tolerance``;
 a fresh measurement within ``goal_stop_fraction`` of it while pushing ends the plan there (retreat,
-then the same check), since the rest of the plan could only carry the target out again.
+then the same check), since the rest of the plan could only carry the target out again. A 1-step plan
+(the planner's answer to a goal the target already meets) is success without executing anything when the
+target is within ``goal_tolerance``, and is refused otherwise.
 
 A pause holds the rod still and freezes the plan's clock: the executor runs on *execution time*
 (sim time minus the time spent paused, :meth:`RunSupervisor.exec_time`), so the nominal does not
@@ -43,15 +46,9 @@ from ca3p_msgs_py.geometry import wrap_angle
 from ca3p_msgs_py.plan import Plan
 from ca3p_planner.mechanics import PushedBody
 
-from .executor import (
-    Command,
-    ExecutorConfig,
-    Measurement,
-    Phase,
-    PlanExecutor,
-    PlanRejected,
-)
-from .rod_motion import away_from_camera, follow_waypoints, view_clearing_waypoints
+from .executor import Command, ExecutorConfig, Measurement, Phase, PlanExecutor
+from .plan_check import PlanRejected, check_control_sequence
+from .rod_motion import away_from_camera, clamp_speed, follow_waypoints, view_clearing_waypoints
 
 
 class RunState(enum.StrEnum):
@@ -186,12 +183,26 @@ class RunSupervisor:
         self._request_not_before = float(t) + self.cfg.retry_delay_s
 
     def on_control_sequence(self, plan: Plan, t: float, target_pose, rod) -> bool:
-        """A control sequence arrived; executes it when it is the plan asked for. True if accepted."""
+        """A control sequence arrived; executes it when it is the plan asked for. True if accepted.
+
+        A malformed one (:func:`~ca3p_controller.plan_check.check_control_sequence`) or one that starts far
+        from ``target_pose`` is refused with the reason, and a new plan is asked for. A 1-step plan (the
+        planner's answer to a goal the target already meets) ends the run as success when ``target_pose`` is
+        within ``goal_tolerance`` of the goal, and is refused otherwise.
+        """
         if self.state is not RunState.WAITING_PLAN or int(plan.plan_id) != self.expected_plan_id:
             return False
-        executor = PlanExecutor(self.body, plan, self.object_height, self.cfg.executor,
-                                expected_plan_id=self.expected_plan_id)
         try:
+            check_control_sequence(plan, self.body)
+            if len(plan.steps) < 2:
+                miss = self._goal_miss(target_pose)
+                if miss:
+                    raise PlanRejected(f"plan has 1 step, nothing to execute, but the target is {miss}")
+                self._finish(RunState.SUCCEEDED, "success",
+                             f"the target is already at the goal (plan {plan.plan_id} has 1 step): nothing to execute")
+                return True
+            executor = PlanExecutor(self.body, plan, self.object_height, self.cfg.executor,
+                                    expected_plan_id=self.expected_plan_id)
             executor.start(self.exec_time(t), target_pose, rod)
         except PlanRejected as exc:
             self._execution_failed(f"plan rejected: {exc}")
@@ -200,6 +211,18 @@ class RunSupervisor:
         self.plans_executed += 1
         self.message = f"executing plan {plan.plan_id} ({len(executor.segments)} face segments)"
         return True
+
+    def refuse_control_sequence(self, plan_id: int, reason: str) -> bool:
+        """The control sequence of the plan asked for cannot be used (it does not decode, or handling it failed):
+        refuse it with ``reason`` and ask for a new plan. True if it was the one asked for."""
+        if self.state is not RunState.WAITING_PLAN or int(plan_id) != self.expected_plan_id:
+            return False
+        self._execution_failed(f"plan rejected: control sequence {plan_id}: {reason}")
+        return True
+
+    def refuse_goal(self, reason: str) -> None:
+        """A goal was refused (the caller's check): say so in :attr:`message`; a run under way goes on."""
+        self.message = f"goal refused: {reason}"
 
     def stop(self, why: str = "stop requested") -> None:
         """End the run (its result ``stopped``); the pusher stays stopped until a new goal."""
@@ -232,7 +255,14 @@ class RunSupervisor:
 
         ``rod`` (x, y, z) m measured at ``rod_stamp`` (None: now); ``frames`` the target measurements
         that arrived since the last tick; ``last_target_stamp`` the newest target measurement's time.
+        The velocity's 3-D speed is at most the executor's ``free_speed``, whatever asked for it.
         """
+        out = self._tick(t, rod, frames, obstacles, last_target_stamp, rod_stamp)
+        out.velocity = clamp_speed(out.velocity, self.cfg.executor.free_speed)
+        return out
+
+    def _tick(self, t: float, rod, frames: list[Frame], obstacles: dict, last_target_stamp: float | None,
+              rod_stamp: float | None) -> Tick:
         out = Tick(np.zeros(3), request_id=self.request_id)
         for f in frames:
             if self.last_target is None or f.stamp >= self.last_target.stamp:
@@ -273,7 +303,7 @@ class RunSupervisor:
         if cmd.phase is Phase.DONE:
             miss = self._goal_miss()
             if miss:
-                self._execution_failed(miss)
+                self._execution_failed(f"plan executed but the target is {miss}")
             else:
                 self._finish(RunState.SUCCEEDED, "success", "plan executed")
         elif cmd.phase is Phase.FAILED:
@@ -392,17 +422,18 @@ class RunSupervisor:
         k = cfg.goal_stop_fraction
         return dp <= k * cfg.goal_tolerance[0] and da <= k * cfg.goal_tolerance[1]
 
-    def _goal_miss(self) -> str:
-        """Why the executed plan missed the goal ("" when it did not, or when there is nothing to check)."""
-        if self.cfg.goal_tolerance is None or self.last_target is None or self.goal is None:
+    def _goal_miss(self, pose=None) -> str:
+        """How far ``pose`` (default: the last target measurement) is from the goal when beyond ``goal_tolerance``
+        ("" when within it, or when there is nothing to check)."""
+        pose = self.last_target.pose if pose is None and self.last_target is not None else pose
+        if self.cfg.goal_tolerance is None or pose is None or self.goal is None:
             return ""
-        p, g = np.asarray(self.last_target.pose, float), np.asarray(self.goal, float)
+        p, g = np.asarray(pose, float), np.asarray(self.goal, float)
         dp, da = float(np.hypot(*(p[:2] - g[:2]))), abs(float(wrap_angle(p[2] - g[2])))
         tol_p, tol_a = self.cfg.goal_tolerance
         if dp <= tol_p and da <= tol_a:
             return ""
-        return (f"plan executed but the target is {dp:.3f} m / {da:.3f} rad from the goal "
-                f"(tolerance {tol_p} m / {tol_a} rad)")
+        return f"{dp:.3f} m / {da:.3f} rad from the goal (tolerance {tol_p} m / {tol_a} rad)"
 
     def _execution_failed(self, why: str) -> None:
         ex = self.executor

@@ -376,3 +376,37 @@ def test_a_push_that_falls_behind_the_nominals_clock_follows_the_path_instead_of
         goal = np.asarray(ex.plan.steps[-1].pose, float)
         assert np.hypot(*(plant.pose[:2] - goal[:2])) < 0.005
 
+
+
+def test_clamp_speed_scales_to_the_limit_keeps_the_direction_and_zeroes_what_is_not_finite():
+    from ca3p_controller.rod_motion import clamp_speed
+
+    v = clamp_speed([0.03, 0.04, 0.12], 0.1)
+    assert float(np.linalg.norm(v)) == pytest.approx(0.1, abs=1e-15) and float(np.linalg.norm(v)) <= 0.1
+    np.testing.assert_allclose(v / np.linalg.norm(v), np.array([0.03, 0.04, 0.12]) / 0.13, atol=1e-15)
+    np.testing.assert_array_equal(clamp_speed([0.01, 0.0, -0.02], 0.1), [0.01, 0.0, -0.02])  # within: as it is
+    np.testing.assert_array_equal(clamp_speed([np.nan, 0.0, 0.0], 0.1), np.zeros(3))
+    np.testing.assert_array_equal(clamp_speed([1e300, 1e300, 0.0], 0.1) ** 2 <= 0.01, [True] * 3)
+
+
+def test_every_command_is_clamped_to_free_speed_and_to_the_contact_limit_while_pushing():
+    """A rod measured off its push height asks for a vertical correction on top of the in-plane motion:
+    the 3-D command must still stay within ``free_speed`` (contact approach) and the contact limit (push)."""
+    cfg = _cfg()
+    ex, plant = _setup(straight_plan(BODY, 0.2), cfg)
+    seen = set()
+    t = 0.0
+    while t < 8.0 and not {Phase.CONTACT, Phase.PUSH} <= seen:
+        rod = plant.rod_position()
+        if ex.phase in (Phase.CONTACT, Phase.PUSH) and ex.phase not in seen:
+            seen.add(ex.phase)  # one tick with the rod 6 cm too high (the vertical correction saturates)
+            high = ex.tick(t, Measurement(rod=rod + [0.0, 0.0, 0.06], frames=plant.frames()))
+            limit = cfg.contact_speed_limit if ex.phase is Phase.PUSH else cfg.free_speed
+            speed = float(np.linalg.norm(high.velocity))
+            assert high.velocity[2] < 0.0 and speed <= limit + 1e-12, (ex.phase, speed, high.velocity)
+        cmd = ex.tick(t, Measurement(rod=rod, frames=plant.frames()))
+        limit = cfg.contact_speed_limit if cmd.phase is Phase.PUSH else cfg.free_speed
+        assert float(np.linalg.norm(cmd.velocity)) <= limit + 1e-12, (cmd.phase, cmd.velocity)
+        plant.step(cmd.velocity, cfg.control_period)
+        t += cfg.control_period
+    assert seen == {Phase.CONTACT, Phase.PUSH}

@@ -399,3 +399,66 @@ def test_a_target_at_the_goal_mid_plan_ends_the_plan_with_a_retreat_and_succeeds
     pose = loop.plant.pose
     assert np.hypot(*(pose[:2] - goal[:2])) < 0.01  # stopped near the goal, not carried on to the plan's end
     assert np.hypot(*(pose[:2] - end[:2])) > 0.03
+
+
+def _first_steps(plan, n: int):
+    """The first ``n`` steps of ``plan`` as a plan of their own (same id)."""
+    return dataclasses.replace(plan, steps=[dataclasses.replace(s) for s in plan.steps[:n]])
+
+
+def test_a_one_step_plan_for_a_goal_already_reached_is_success_without_execution():
+    """The planner answers a goal within its tolerance of the target with a 1-step plan: nothing to push."""
+    cfg = SupervisorConfig(goal_tolerance=(0.01, 0.1))
+    loop = Loop(_plan(), cfg)
+    here = loop.plant.pose.copy()
+    loop.sup.set_goal(here + [0.001, 0.0, 0.0], loop.t)  # 1 mm away
+    assert loop.tick().request_plan
+    assert loop.answer(_first_steps(loop.plan, 1))
+    sup = loop.sup
+    assert sup.state is RunState.SUCCEEDED and sup.result == "success", sup.message
+    assert "already" in sup.message and sup.executor is None and sup.plans_executed == 0
+    for _ in range(10):  # nothing moves afterwards
+        out = loop.tick()
+        assert np.all(out.velocity == 0.0) and not out.request_plan
+
+
+def _malformed(plan, kind: str):
+    """``plan`` broken one way: (the plan, a text the refusal must contain)."""
+    steps = [dataclasses.replace(s) for s in plan.steps]
+    if kind == "no_points":
+        steps = []
+        text = "no points"
+    elif kind == "one_point_off_goal":
+        steps = steps[:1]
+        text = "from the goal"
+    elif kind == "face_99":
+        steps[3] = dataclasses.replace(steps[3], face=99)
+        text = "points[3].face = 99"
+    elif kind == "negative_time":
+        steps = [dataclasses.replace(s, t=s.t - 0.1) for s in steps]
+        text = "points[0].time_from_start = -0.1"
+    elif kind == "decreasing_time":
+        steps[3] = dataclasses.replace(steps[3], t=steps[1].t)
+        text = "points[3].time_from_start"
+    elif kind == "huge_force":
+        steps[2] = dataclasses.replace(steps[2], f_n=1e300)
+        text = "points[2].f_n = 1e+300"
+    else:
+        raise AssertionError(kind)
+    return dataclasses.replace(plan, steps=steps), text
+
+
+@pytest.mark.parametrize("kind", ["no_points", "one_point_off_goal", "face_99", "negative_time",
+                                  "decreasing_time", "huge_force"])
+def test_a_malformed_control_sequence_is_refused_with_its_field_named_and_replanned(kind):
+    cfg = SupervisorConfig(goal_tolerance=(0.01, 0.1))
+    loop = _started(cfg)
+    bad, text = _malformed(loop.plan, kind)
+    assert not loop.answer(bad)
+    sup = loop.sup
+    assert sup.state is RunState.PLANNING and sup.replans == 1 and sup.executor is None, sup.message
+    assert "plan rejected" in sup.message and text in sup.message, sup.message
+    out = loop.tick()
+    assert out.request_plan and np.all(out.velocity == 0.0)
+    assert loop.answer()  # the next, good, sequence runs
+    assert sup.state is RunState.EXECUTING
