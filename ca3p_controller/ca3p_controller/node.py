@@ -11,11 +11,16 @@ the rod pose goes stale, or the target's while the rod touches it. Before each /
 rod leaves the camera's line of sight to the target and the node waits for a fresh target pose
 (``clear_view``; the camera position from ``tabletop.yaml``). A run succeeds when the plan is executed and
 the target is within the scene's ``goal.execution_tolerance`` of the goal; otherwise it replans
-(bounded by ``max_replans``). Parameters and defaults: ``config/controller.yaml``.
+(bounded by ``max_replans``); a 1-step plan (the goal already met) is success with nothing executed. A
+control sequence is checked before it runs (:func:`~ca3p_controller.plan_check.check_control_sequence`).
+Every subscription, service, timer and /plan answer callback turns an exception into a refusal with the
+reason, logged and in the status: the node outlives any input. Parameters and defaults:
+``config/controller.yaml``.
 """
 
 from __future__ import annotations
 
+import functools
 import sys
 
 import numpy as np
@@ -119,18 +124,74 @@ class ControllerNode(Node):
         self._reported = (RunState.IDLE, 0, 0)  # (state, replans, plan failures) last logged
         self.cmd_pub = self.create_publisher(TwistStamped, names.PUSHER_COMMAND, qos_for(names.PUSHER_COMMAND))
         self.diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos_for(names.DIAGNOSTICS))
-        self.create_subscription(PoseStamped, names.GOAL_POSE, self.on_goal, qos_for(names.GOAL_POSE))
-        self.create_subscription(JointTrajectory, names.PLAN_CONTROL, self.on_control, LATCHED_QOS)
-        self.create_subscription(MarkerArray, g("scene_topic"), self.on_scene, qos_for(names.SCENE_STATE))
-        self.create_subscription(PoseStamped, g("rod_topic"), self.on_rod, qos_for(names.ROD_TIP_POSE))
+        # every callback is guarded: an exception ends in a refusal with its reason (logged, in the status)
+        guard = self._guarded
+        self.create_subscription(PoseStamped, names.GOAL_POSE, guard("goal", self.on_goal, self._goal_failed),
+                                 qos_for(names.GOAL_POSE))
+        self.create_subscription(JointTrajectory, names.PLAN_CONTROL,
+                                 guard("control sequence", self.on_control, self._control_failed), LATCHED_QOS)
+        self.create_subscription(MarkerArray, g("scene_topic"), guard("scene message", self.on_scene, self._ignored),
+                                 qos_for(names.SCENE_STATE))
+        self.create_subscription(PoseStamped, g("rod_topic"), guard("rod tip pose", self.on_rod, self._ignored),
+                                 qos_for(names.ROD_TIP_POSE))
         self.plan_client = self.create_client(GetPlan, names.PLAN_SERVICE)
-        self.create_service(Trigger, names.CONTROLLER_STOP, self.on_stop)
-        self.create_service(SetBool, names.CONTROLLER_PAUSE, self.on_pause)
-        self.create_timer(self.period, self.on_tick)
+        self.create_service(Trigger, names.CONTROLLER_STOP, guard("stop", self.on_stop, self._service_failed))
+        self.create_service(SetBool, names.CONTROLLER_PAUSE, guard("pause", self.on_pause, self._service_failed))
+        self.create_timer(self.period, guard("control tick", self.on_tick, self._tick_failed, throttle=True))
         self.get_logger().info(f"{READY_LOG}: scene {self.scene.name}, {1 / self.period:.0f} Hz")
 
     def now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
+
+    # -- callback guards ------------------------------------------------------------------------
+    def _guarded(self, what: str, callback, on_error, throttle: bool = False):
+        """``callback`` wrapped: an exception in it is logged with ``what`` (at most once a second when
+        ``throttle``) and handed to ``on_error(what, exc, *args)``, whose value the wrapper returns (a
+        service's response); it never reaches the executor, so the node stays up."""
+        @functools.wraps(callback)
+        def run(*args):
+            try:
+                return callback(*args)
+            except Exception as exc:  # noqa: BLE001 - the node outlives any input: refuse it, with the reason
+                text = f"{what} failed with an internal error: {exc!r}"
+                if throttle:  # two call sites: an rclpy logger call site keeps one throttle
+                    self.get_logger().error(text, throttle_duration_sec=1.0)
+                else:
+                    self.get_logger().error(text)
+                try:
+                    return on_error(what, exc, *args)
+                except Exception as exc2:  # noqa: BLE001 - the refusal itself failed: say so, stay up
+                    self.get_logger().error(f"{what}: handling {exc!r} failed too: {exc2!r}")
+                    return args[1] if len(args) == 2 else None  # a service's (request, response): the response
+        return run
+
+    def _halt(self) -> None:
+        """Send a zero command now (the rod stops while the fault is handled)."""
+        self.cmd_pub.publish(twist_command((0.0, 0.0, 0.0), self.get_clock().now().nanoseconds))
+
+    def _goal_failed(self, what: str, exc: Exception, msg) -> None:
+        self.supervisor.refuse_goal(f"internal error {exc!r}")
+
+    def _control_failed(self, what: str, exc: Exception, msg) -> None:
+        try:
+            plan_id = time_to_ns(msg.header.stamp)
+        except Exception:  # noqa: BLE001 - no id to refuse: the run's wait for its sequence times out
+            return
+        self.controls.pop(plan_id, None)
+        self.supervisor.refuse_control_sequence(plan_id, f"internal error {exc!r}")
+
+    def _ignored(self, what: str, exc: Exception, msg) -> None:
+        """A measurement that cannot be read is dropped (the staleness checks stop the pusher if none come)."""
+
+    def _service_failed(self, what: str, exc: Exception, request, response):
+        self._halt()
+        self.supervisor.abort(f"internal error in {what}: {exc!r}")
+        response.success, response.message = False, f"{what} failed: {exc!r}; run aborted, pusher halted"
+        return response
+
+    def _tick_failed(self, what: str, exc: Exception) -> None:
+        self._halt()  # a bug must not leave the rod moving: stop, fail the run, report
+        self.supervisor.abort(f"internal error in the {what}: {exc!r}")
 
     # -- inputs ---------------------------------------------------------------------------------
     def on_goal(self, msg: PoseStamped) -> None:
@@ -144,6 +205,7 @@ class ControllerNode(Node):
             self.supervisor.set_goal(goal, self.now_s())
         except (CodecError, ValueError) as exc:
             self.get_logger().error(f"goal refused: {exc}")
+            self.supervisor.refuse_goal(str(exc))
             return
         self.get_logger().info(f"goal {np.round(goal, 4).tolist()}: asking /plan")
 
@@ -182,15 +244,15 @@ class ControllerNode(Node):
         self.rod, self.rod_stamp = rod, time_to_ns(msg.header.stamp) * 1e-9
 
     def on_stop(self, request, response):
+        self._halt()
         self.supervisor.stop("controller/stop called")
-        self.cmd_pub.publish(twist_command((0.0, 0.0, 0.0), self.get_clock().now().nanoseconds))
         response.success, response.message = True, "run stopped, pusher halted"
         return response
 
     def on_pause(self, request, response):
         self.supervisor.set_paused(bool(request.data), self.now_s())
         if request.data:
-            self.cmd_pub.publish(twist_command((0.0, 0.0, 0.0), self.get_clock().now().nanoseconds))
+            self._halt()
         response.success, response.message = True, "paused" if request.data else "resumed"
         return response
 
@@ -200,44 +262,51 @@ class ControllerNode(Node):
             self.supervisor.on_plan_answer(None, self.now_s(), "the /plan service is not available", request_id)
             return
         future = self.plan_client.call_async(make_plan_request(self.supervisor.goal))
-        future.add_done_callback(lambda f: self._on_plan_answer(f, request_id))
+        answered = self._guarded("/plan answer", self._on_plan_answer, self._answer_failed)
+        future.add_done_callback(lambda f: answered(f, request_id))
         self.get_logger().info(f"/plan request {request_id} sent")
 
     def _on_plan_answer(self, future, request_id: int) -> None:
         try:
             path = future.result().plan
+            plan_id = time_to_ns(path.header.stamp) if path.poses else None
         except Exception as exc:  # noqa: BLE001 - a failed call is a failed answer, reported
             self.supervisor.on_plan_answer(None, self.now_s(), f"/plan call failed: {exc}", request_id)
             return
-        plan_id = time_to_ns(path.header.stamp) if path.poses else None
         self.get_logger().info(f"/plan request {request_id} answered: plan id {plan_id}")
         self.supervisor.on_plan_answer(plan_id, self.now_s(), "empty path (see the planner's status)", request_id)
         self._try_execute()
 
+    def _answer_failed(self, what: str, exc: Exception, future, request_id: int) -> None:
+        self.supervisor.on_plan_answer(None, self.now_s(), f"internal error handling the {what}: {exc!r}", request_id)
+
     def _try_execute(self) -> None:
+        """Decode and hand over the control sequence of the plan asked for, once it and the measurements are in.
+        A sequence that cannot be used is refused with the reason (logged, in the status) and a new plan asked for."""
         sup = self.supervisor
-        if sup.state is not RunState.WAITING_PLAN or sup.expected_plan_id not in self.controls:
+        plan_id = sup.expected_plan_id
+        if sup.state is not RunState.WAITING_PLAN or plan_id not in self.controls:
             return
         if self.target_pose is None or self.rod is None:
             return  # retried from the tick until measurements arrive (or the wait times out)
         try:
-            plan = trajectory_to_plan(self.controls[sup.expected_plan_id], scene=self.scene.name)
+            plan = trajectory_to_plan(self.controls[plan_id], scene=self.scene.name)
+            accepted = sup.on_control_sequence(plan, self.now_s(), self.target_pose, self.rod)
         except CodecError as exc:
-            self.get_logger().error(f"control sequence refused: {exc}")
-            return
-        if sup.on_control_sequence(plan, self.now_s(), self.target_pose, self.rod):
+            self.controls.pop(plan_id, None)
+            sup.refuse_control_sequence(plan_id, str(exc))
+            accepted = False
+        except Exception as exc:  # noqa: BLE001 - whatever the sequence did to the core: refuse it, stay up
+            self.controls.pop(plan_id, None)
+            sup.refuse_control_sequence(plan_id, f"internal error {exc!r}")
+            accepted = False
+        if accepted:
             self.get_logger().info(sup.message)
+        elif sup.state is not RunState.WAITING_PLAN:
+            self.get_logger().error(f"control sequence {plan_id} refused: {sup.message}")
 
     # -- the control tick -----------------------------------------------------------------------
     def on_tick(self) -> None:
-        try:
-            self._tick()
-        except Exception as exc:  # noqa: BLE001 - a bug must not leave the rod moving: stop, fail the run, report
-            self.cmd_pub.publish(twist_command((0.0, 0.0, 0.0), self.get_clock().now().nanoseconds))
-            self.supervisor.abort(f"internal error in the control tick: {exc!r}")
-            self.get_logger().error(f"control tick failed: {exc!r}; pusher stopped", throttle_duration_sec=1.0)
-
-    def _tick(self) -> None:
         t = self.now_s()
         if self.supervisor.state is RunState.WAITING_PLAN:
             self._try_execute()
