@@ -3,7 +3,8 @@
 The controller ticks at 25 Hz of sim time; the "camera" is the ground truth (``world.body_poses()``)
 sampled at 12.5 Hz and delivered one frame late (stamp = capture time, as the perception node stamps
 its images); the rod tip is read each tick (the arm's joint encoders). Nothing is rendered. Tracking
-and clearances are measured on the ground truth, not on the controller's own estimate.
+and clearances are measured on the ground truth, not on the controller's own estimate; every command
+of a run is recorded and checked against the speed limits.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ class Tick:
     truth: dict  #: name -> (x, y, theta), ground truth at t
     rod: np.ndarray  #: rod tip (x, y, z) at t
     nominal: np.ndarray | None  #: executor's nominal (X, Y, theta, s) at t, while pushing
+    velocity: np.ndarray  #: the rod command (x, y, z) m/s world sent after this tick
 
 
 def _body(scene) -> PushedBody:
@@ -85,7 +87,7 @@ def _run(scene, plan: Plan, cfg: ExecutorConfig, t_max: float) -> tuple[list[Tic
             cmd = ex.tick(t, Measurement(rod, frames, obstacles))
             nominal = ex.nominal_state(t)
             log.append(Tick(t, cmd.phase, cmd.segment, w.body_poses(), rod,
-                            None if nominal is None else nominal.copy()))
+                            None if nominal is None else nominal.copy(), np.array(cmd.velocity, float)))
             if cmd.phase in (Phase.DONE, Phase.FAILED):
                 break
             w.set_pusher_velocity(cmd.velocity)
@@ -106,13 +108,25 @@ def _push_errors(scene, log: list[Tick]) -> np.ndarray:
     return np.array(out).reshape(-1, 2)
 
 
+def _assert_speed_limits(log: list[Tick], cfg: ExecutorConfig) -> None:
+    """Every command of the run within ``free_speed`` (3-D), and within the contact limit while pushing."""
+    speeds = np.array([float(np.linalg.norm(k.velocity)) for k in log])
+    push = np.array([k.phase is Phase.PUSH for k in log])
+    assert speeds.max() <= cfg.free_speed + 1e-9, f"a command of {speeds.max():.6f} m/s > free_speed {cfg.free_speed}"
+    assert push.any() and speeds[push].max() <= cfg.contact_speed_limit + 1e-9, (
+        f"a push command of {speeds[push].max():.6f} m/s > contact_speed_limit {cfg.contact_speed_limit}")
+    print(f"{len(log)} commands: fastest {speeds.max():.4f} m/s, fastest while pushing {speeds[push].max():.4f} m/s")
+
+
 def test_first_face_segment_of_a_paper_plan_is_tracked_within_5mm_rms():
     scene, plan = _plan("paper_scene2", seed=0)
     seg = segments_from_plan(plan, _body(scene), 0.05)[0]
     sub = _sub_plan(plan, *seg.steps)
     assert len(sub.steps) >= 10, "the segment must be a real push, not a single step"
-    log, cmd = _run(scene, sub, ExecutorConfig(control_period=CONTROL_PERIOD), t_max=seg.duration + 15.0)
+    cfg = ExecutorConfig(control_period=CONTROL_PERIOD)
+    log, cmd = _run(scene, sub, cfg, t_max=seg.duration + 15.0)
     assert cmd.phase is Phase.DONE, f"execution ended {cmd.phase}: {cmd.failure} {cmd.message}"
+    _assert_speed_limits(log, cfg)
     err = _push_errors(scene, log)
     push_time = len(err) * CONTROL_PERIOD
     assert push_time >= 0.9 * seg.duration, (push_time, seg.duration)  # the whole segment was pushed
@@ -134,8 +148,10 @@ def test_a_face_switch_touches_no_other_body():
     assert len(segs) >= 2 and segs[0].face != segs[1].face
     a, b = segs[1].steps
     sub = _sub_plan(plan, segs[0].steps[0], min(b, a + 4))  # the first segment, the switch, 4 steps after it
-    log, cmd = _run(scene, sub, ExecutorConfig(control_period=CONTROL_PERIOD), t_max=30.0)
+    cfg = ExecutorConfig(control_period=CONTROL_PERIOD)
+    log, cmd = _run(scene, sub, cfg, t_max=30.0)
     assert cmd.phase is Phase.DONE, f"execution ended {cmd.phase}: {cmd.failure} {cmd.message}"
+    _assert_speed_limits(log, cfg)
     switch = [k for k in log if k.phase is Phase.SWITCH]
     assert switch, "no switch phase was executed"
     assert {k.segment for k in log if k.phase is Phase.PUSH} == {0, 1}
