@@ -8,10 +8,12 @@ to convert back. Decoding gives the original buffer bit for bit (tightly packed 
 little-endian for 16-bit data). Supported encodings: :data:`SUPPORTED_ENCODINGS`; any other
 (float depth images, Bayer, YUV) raises :class:`UnsupportedEncoding` and is recorded raw.
 Decoding also accepts ``jpeg`` formats and a bare ``"png"`` (lossy JPEG stays lossy).
+:func:`image_damage` checks a recorded (serialized) ``CompressedImage`` without rclpy.
 """
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 
 import cv2
@@ -124,3 +126,31 @@ def decode(fmt: str, payload: bytes) -> RawImage:
     arr = np.ascontiguousarray(arr.astype(np.dtype(dtype).newbyteorder("<"), copy=False))
     height, width = arr.shape[:2]
     return RawImage(original, height, width, width * want_channels * arr.dtype.itemsize, arr.tobytes(), 0)
+
+
+def _cdr_string(data: bytes, pos: int) -> tuple[bytes, int]:
+    pos += -(pos - 4) % 4  # CDR aligns to 4 from the end of the 4-byte encapsulation header
+    (n,) = struct.unpack_from("<I", data, pos)
+    return data[pos + 4:pos + 4 + n], pos + 4 + n
+
+
+def compressed_image_fields(data: bytes) -> tuple[str, bytes]:
+    """``(format, data)`` of a serialized little-endian ``sensor_msgs/CompressedImage`` (no rclpy)."""
+    if len(data) < 12 or data[1] not in (0x01, 0x03):  # CDR_LE / PL_CDR_LE
+        raise ValueError("not little-endian CDR")
+    _, pos = _cdr_string(data, 12)  # header: stamp (8 bytes), frame_id
+    fmt, pos = _cdr_string(data, pos)
+    payload, end = _cdr_string(data, pos)
+    if end > len(data):
+        raise ValueError(f"data field runs past the message end ({end} > {len(data)} bytes)")
+    return fmt.rstrip(b"\0").decode("utf-8"), payload
+
+
+def image_damage(data: bytes) -> str | None:
+    """Why a recorded PNG image message does not decode (None: it decodes)."""
+    try:
+        fmt, payload = compressed_image_fields(bytes(data))
+        decode(fmt, payload)
+    except (ValueError, UnicodeDecodeError, struct.error) as exc:
+        return str(exc) or type(exc).__name__
+    return None

@@ -13,8 +13,15 @@ round trip), with the QoS the recorded publishers offered (:func:`ca3p_bringup.r
   ``use_sim_time`` run on the recording's time.
 - ``--topics`` takes recorded topic names or the original image topic; ``--wait-for T ...`` waits
   until those topics have a subscriber before playing (discovery can take seconds), then ``--delay``.
-- ``--info`` prints duration, topics, types, message counts and sizes, and exits (no ROS).
+- ``--info`` prints duration, topics, types, message counts and sizes, and exits (no ROS); it checks
+  every chunk's CRC and decodes every recorded image, and lists each damaged chunk or message.
 - A file whose recorder was killed (no summary) replays up to its last complete chunk.
+- A damaged chunk (its CRC or compression fails) is skipped whole, a recorded image that does not
+  decode is skipped alone; each is reported on stderr when found, counted at the end, and
+  everything else is published (:mod:`ca3p_bringup.bag_reader`).
+
+Exit codes: 0 done (``--info``: no damage found), 2 bad arguments or not a readable MCAP file,
+3 damage found (``--info``: listed; replay: the damaged parts were skipped, the rest published).
 """
 
 from __future__ import annotations
@@ -28,9 +35,10 @@ from dataclasses import dataclass, field
 
 from ca3p_msgs_py.process import StopEvent
 
-from .bag_reader import Recording, format_info
+from .bag_reader import Damage, Recording, format_info
 from .qos_yaml import profiles_from_yaml
 
+EXIT_DAMAGED = 3  # the file has damaged chunks or messages (reported, skipped)
 CLOCK_TOPIC = "/clock"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
 IMAGE_TYPE = "sensor_msgs/msg/Image"
@@ -38,12 +46,16 @@ IMAGE_TYPE = "sensor_msgs/msg/Image"
 
 @dataclass
 class PlayStats:
-    """What one :meth:`Player.play` published: messages per topic, clock ticks synthesised, passes."""
+    """What one :meth:`Player.play` published: messages per topic, clock ticks synthesised, passes;
+    and what it skipped as damaged: chunks (with the messages lost in them) and single messages."""
 
     published: dict[str, int] = field(default_factory=dict)
     clock_ticks: int = 0
     passes: int = 0
     wall_s: float = 0.0
+    damaged_chunks: int = 0
+    lost_messages: int = 0
+    damaged_messages: int = 0
 
 
 def _import_type(type_name: str):
@@ -66,6 +78,7 @@ class Player:
         self._publishers: dict[int, tuple] = {}  # channel id -> (publisher, decode?, topic)
         self._has_clock = None
         self._clock_pub = None
+        self._reported = 0  # damage entries of the recording already logged
 
     def _selected(self, channel) -> bool:
         if self.topics is None:
@@ -93,7 +106,13 @@ class Player:
             return
         pub, decode, topic = self._publisher(schema, channel)
         if decode:
-            pub.publish(_decode_image(bytes(message.data)))
+            try:
+                image = _decode_image(bytes(message.data))
+            except Exception as exc:  # noqa: BLE001 - a damaged payload fails in CDR or in PNG decoding
+                self.recording.add_damage(Damage("message", -1, f"image does not decode: {exc}", 1,
+                                                 {channel.topic: 1}, message.log_time, channel.topic))
+                return
+            pub.publish(image)
         else:
             pub.publish(bytes(message.data))
         stats.published[topic] = stats.published.get(topic, 0) + 1
@@ -165,11 +184,22 @@ class Player:
                 if stop.wait(max(0.0, target - time.monotonic())):
                     break
                 self._publish(schema, channel, message, stats)
+                self._report_damage()
+            self._report_damage()
             stats.passes += 1
             if not loop or start_ns is None:
                 break
         stats.wall_s = time.monotonic() - t_begin
+        chunks = [d for d in self.recording.damage if d.kind == "chunk"]
+        stats.damaged_chunks, stats.lost_messages = len(chunks), sum(d.lost or 0 for d in chunks)
+        stats.damaged_messages = len(self.recording.damage) - len(chunks)
         return stats
+
+    def _report_damage(self) -> None:
+        """Log each damaged part of the recording once, when reading finds it."""
+        for d in self.recording.damage[self._reported:]:
+            self.node.get_logger().warning(f"skipped damaged {d.describe()}")
+        self._reported = len(self.recording.damage)
 
 
 def _decode_image(payload: bytes):
@@ -191,11 +221,14 @@ def _strip_ros_args(argv: list[str]) -> list[str]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="ca3p-replay", description="Replay an MCAP recording onto ROS 2 topics.")
+    p = argparse.ArgumentParser(prog="ca3p-replay", description="Replay an MCAP recording onto ROS 2 topics.",
+                                epilog="exit codes: 0 done (--info: no damage), 2 bad arguments or file, "
+                                       "3 damaged chunks or messages found (listed; replay skips them)")
     p.add_argument("file", help="the .mcap recording")
     p.add_argument("--rate", "-r", type=float, default=1.0, help="playback speed factor (default 1)")
     p.add_argument("--topics", nargs="+", default=None, help="only these topics (recorded or original image names)")
-    p.add_argument("--info", action="store_true", help="print what the file holds and exit")
+    p.add_argument("--info", action="store_true",
+                   help="print what the file holds, check every chunk CRC and image, list the damage, exit")
     p.add_argument("--loop", "-l", action="store_true", help="start again at the end")
     p.add_argument("--clock-hz", type=float, default=100.0, help="rate of the synthesised /clock (0: none)")
     p.add_argument("--no-decode-images", action="store_true", help="publish recorded CompressedImage as it is")
@@ -215,8 +248,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ca3p-replay: {exc}", file=sys.stderr)
         return 2
     if args.info:
-        print(format_info(recording.info()))
-        return 0
+        info = recording.info()
+        print(format_info(info))
+        return EXIT_DAMAGED if info.damage else 0
     if not args.rate > 0 or args.clock_hz < 0:
         print(f"ca3p-replay: --rate must be > 0 and --clock-hz >= 0 (got {args.rate}, {args.clock_hz})",
               file=sys.stderr)
@@ -247,11 +281,14 @@ def main(argv: list[str] | None = None) -> int:
         stats = player.play(stop, loop=args.loop)
         print(f"done: {stats.passes} pass(es) in {stats.wall_s:.2f} s, clock ticks {stats.clock_ticks}, "
               f"published {dict(sorted(stats.published.items()))}", flush=True)
+        if stats.damaged_chunks or stats.damaged_messages:
+            print(f"ca3p-replay: skipped {stats.damaged_chunks} damaged chunk(s) ({stats.lost_messages} messages) "
+                  f"and {stats.damaged_messages} damaged message(s) of {args.file}", file=sys.stderr, flush=True)
         stop.wait(0.3)  # let the last messages leave
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
-    return 0
+    return EXIT_DAMAGED if stats.damaged_chunks or stats.damaged_messages else 0
 
 
 if __name__ == "__main__":

@@ -1,8 +1,10 @@
 """Test subscriber process: records what arrives on an image topic and /clock into a JSON file.
 
 For each ``sensor_msgs/Image``: its stamp sec, encoding, size, step and the SHA-256 of its data;
-for each ``/clock``: the time in ns. Prints ``ready`` once subscribed; exits after --seconds or
-after --images images and one more second, or on SIGINT/SIGTERM, writing --out.
+for each ``/clock``: the time in ns; with ``--diagnostics``, the first status message of each
+``/diagnostics`` array. ``--reliable`` subscribes reliably (a lossless count). Prints ``ready``
+once subscribed; exits after --seconds or after --images images and one more second, or on
+SIGINT/SIGTERM, writing --out.
 """
 
 import argparse
@@ -13,6 +15,7 @@ import sys
 import time
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
@@ -25,6 +28,8 @@ def main() -> int:
     p.add_argument("--topic", default="/camera/image_raw")
     p.add_argument("--images", type=int, default=10)
     p.add_argument("--seconds", type=float, default=30.0)
+    p.add_argument("--reliable", action="store_true", help="reliable image and diagnostics subscriptions")
+    p.add_argument("--diagnostics", action="store_true", help="also record /diagnostics")
     args = p.parse_args()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     stop = []
@@ -33,12 +38,17 @@ def main() -> int:
     node = rclpy.create_node("ca3p_test_subscriber")
     images, clocks = [], []
     best_effort = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+    image_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE) if args.reliable else best_effort
+    diagnostics = []
 
     def on_image(msg):
         images.append({"sec": msg.header.stamp.sec, "encoding": msg.encoding, "width": msg.width,
                        "height": msg.height, "step": msg.step, "sha256": hashlib.sha256(bytes(msg.data)).hexdigest()})
 
-    node.create_subscription(Image, args.topic, on_image, best_effort)
+    node.create_subscription(Image, args.topic, on_image, image_qos)
+    if args.diagnostics:
+        node.create_subscription(DiagnosticArray, "/diagnostics",
+                                 lambda m: diagnostics.append(m.status[0].message if m.status else ""), image_qos)
     node.create_subscription(Clock, "/clock", lambda m: clocks.append(m.clock.sec * 10**9 + m.clock.nanosec),
                              best_effort)
     print("ready", flush=True)
@@ -49,7 +59,7 @@ def main() -> int:
         if done_at is None and len(images) >= args.images:
             done_at = time.monotonic() + 1.0
     with open(args.out, "w") as f:
-        json.dump({"images": images, "clock_ns": clocks}, f)
+        json.dump({"images": images, "clock_ns": clocks, "diagnostics": diagnostics}, f)
     print(f"wrote {len(images)} images, {len(clocks)} clocks", flush=True)
     node.destroy_node()
     rclpy.shutdown()
