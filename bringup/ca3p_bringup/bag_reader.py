@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mcap.data_stream import ReadDataStream
-from mcap.exceptions import McapError
+from mcap.exceptions import EndOfFile, McapError
 from mcap.opcode import Opcode
 from mcap.reader import make_reader
 from mcap.records import Channel, Chunk, Footer, Header, Message, MessageIndex, Schema
@@ -228,8 +228,9 @@ class Recording:
                 except StopIteration:
                     return
                 except Exception as exc:  # noqa: BLE001 - a truncated tail raises many kinds
-                    self.recovery_error = f"stopped at byte {start} of {self.path.stat().st_size}: " \
-                                          f"{type(exc).__name__}: {exc}"
+                    size = self.path.stat().st_size
+                    if not (isinstance(exc, EndOfFile) and start == size):  # else: it ends at a whole record
+                        self.recovery_error = f"stopped at byte {start} of {size}: {type(exc).__name__}: {exc}"
                     return
                 offset, start = start, f.tell()
                 if isinstance(record, MessageIndex):

@@ -9,10 +9,13 @@ the scene's goal on ``goal_pose``; follows the run (:class:`~ca3p_bringup.run_mo
 on the sim's ground truth, or on perception's scene state without a sim; time in sim time, wall
 time without a sim) with a live progress line; then stops every process (SIGINT, SIGTERM,
 SIGKILL; the recorder last, so the file is closed and complete), removes only unlocked Fast DDS
-shared memory, and writes ``summary.json``, ``paths.png`` and ``camera.gif`` in ``--out``.
+shared memory, and writes ``summary.json``, ``paths.png`` and ``camera.gif`` in ``--out``
+(``summary.json`` whole or not at all: where it cannot be written, a full disk, the summary goes to
+stderr and the exit code stays).
 
 Exit codes: 0 goal reached, 1 goal not reached (controller failure, time limit), 2 bad arguments
-or scene, 3 a node died, 4 a node never came up, 130 interrupted (SIGINT/SIGTERM).
+or scene, 3 a node died (the recorder too: reason ``disk full`` when it stopped because the disk
+of the recording filled), 4 a node never came up, 130 interrupted (SIGINT/SIGTERM).
 
 Why the recorder is a process of its own: a crash or exception of the bringup process cannot take
 the recording with it (the clean-up stops it with SIGINT and it writes its summary; after a SIGKILL
@@ -37,7 +40,8 @@ import numpy as np
 from . import run_monitor as rm
 from .bringup_config import BringupConfig, BringupError, node_launch, parse_command_line, ready_requirements
 from .die_with_parent import wrap
-from .results import FrameSampler, format_summary, log_tail, plot_paths, write_gif, write_summary
+from .recorder import EXIT_DISK_FULL, EXIT_WRITE_FAILED
+from .results import FrameSampler, format_summary, log_tail, plot_paths, save_summary, write_gif
 
 CONTROLLER_STATUS = "ca3p_controller: execution"
 
@@ -294,9 +298,14 @@ class Bringup:
     def node_died(self, key: str, code: int, starting: bool = False) -> int:
         spec = self.cfg.specs[key]
         how = f"killed by signal {-code}" if code < 0 else f"exit code {code}"
+        reason = f"node_died: {key}"
+        if key == "recorder" and code in (EXIT_DISK_FULL, EXIT_WRITE_FAILED):
+            reason = "disk full" if code == EXIT_DISK_FULL else reason
+            how += f": {'the disk is full' if code == EXIT_DISK_FULL else 'a write error'} at {self.cfg.record}; " \
+                   "the file keeps every complete chunk before it (no summary; ca3p-replay reads it)"
         msg = (f"node {key!r} ({spec.node_name}) died {'while starting' if starting else 'during the run'} "
                f"({how}); log {self.procs[key].log_path}\n{log_tail(self.procs[key].log_path)}")
-        return self.fail(rm.EXIT_NODE_DIED, f"node_died: {key}", msg)
+        return self.fail(rm.EXIT_NODE_DIED, reason, msg)
 
     def follow(self) -> int:
         tty = sys.stdout.isatty()
@@ -377,13 +386,18 @@ class Bringup:
                 command_line=["ca3p-bringup", *self.cfg.argv])
             executed, plans = list(self.monitor.executed), [p.poses for p in self.monitor.plans]
             final = dict(self.monitor.last_poses)
-        write_summary(self.out / "summary.json", summary)
-        try:
-            plot_paths(self.scene, self.out / "paths.png", executed, plans, final,
-                       title=f"{self.scene.name}: {summary['reason']} (exit {code})")
-            write_gif(self.frames.frames, self.out / "camera.gif", float(self.cfg.gif.get("frame_duration", 0.15)))
-        except Exception as exc:  # noqa: BLE001 - results are best effort; the summary is written
-            print(f"[bringup] results figures failed: {exc!r}", file=sys.stderr, flush=True)
+        if save_summary(self.out, summary) is None:  # no room (a full disk): it went to stderr
+            return summary
+        figures = {"paths.png": lambda p: plot_paths(self.scene, p, executed, plans, final,
+                                                     title=f"{self.scene.name}: {summary['reason']} (exit {code})"),
+                   "camera.gif": lambda p: write_gif(self.frames.frames, p,
+                                                     float(self.cfg.gif.get("frame_duration", 0.15)))}
+        for name, draw in figures.items():
+            try:
+                draw(self.out / name)
+            except Exception as exc:  # noqa: BLE001 - results are best effort; the summary is written
+                print(f"[bringup] {name} failed: {exc!r}", file=sys.stderr, flush=True)
+                (self.out / name).unlink(missing_ok=True)  # no cut-off figure left behind
         return summary
 
 

@@ -24,12 +24,18 @@ In-process use (the bringup starts it next to its nodes)::
 
 As a process: ``ca3p-record --out run.mcap [--topics /a /b] [--all]``; SIGINT or SIGTERM closes
 the file cleanly; a SIGKILL leaves every chunk written up to about one flush period before.
+
+When the file cannot be written (a full disk, an I/O error) the node stops recording, the file is
+closed at its last complete chunk (:class:`ca3p_bringup.recorder.WriteFailed`), the error says how
+much it keeps, and ``ca3p-record`` exits with ``4`` (disk full: ENOSPC, EDQUOT) or ``3`` (another
+write error), without a traceback. Other exit codes: 0 closed cleanly, 2 bad arguments.
 """
 
 from __future__ import annotations
 
 import argparse
 import functools
+import os
 import re
 import signal
 import sys
@@ -44,7 +50,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from .image_codec import UnsupportedEncoding
 from .image_msgs import compress_serialized
-from .recorder import Recorder
+from .recorder import EXIT_DISK_FULL, EXIT_WRITE_FAILED, Recorder, WriteFailed
 from .ros_qos import record_from_profile, request_for_offers
 
 IMAGE_TYPE = "sensor_msgs/msg/Image"
@@ -89,10 +95,11 @@ class RecordNode(Node):
         self.encode_s = 0.0  # time spent PNG-coding images
         self.images_coded = 0
         self._closed = False
+        self.failure: WriteFailed | None = None  # set when the file could not be written: recording stopped
         self._lock = threading.Lock()
         self.scan()
         self.create_timer(float(rescan_period_s), self.scan)
-        self.create_timer(max(0.05, self.recorder.flush_period_s / 2.0), self.recorder.maybe_flush)
+        self.create_timer(max(0.05, self.recorder.flush_period_s / 2.0), self._maybe_flush)
         self.get_logger().info(f"recording to {self.recorder.path} "
                                f"({'all topics' if self.requested is None else sorted(self.requested)})")
 
@@ -149,9 +156,25 @@ class RecordNode(Node):
                 self._write_image(entry, data, log_ns, pub_ns)
             else:
                 self.recorder.write(entry.channel, data, log_ns, pub_ns)
+        except WriteFailed as exc:
+            self._write_failed(exc)
         except ValueError:
             if not self.recorder.closed:
                 raise
+
+    def _maybe_flush(self) -> None:
+        try:
+            self.recorder.maybe_flush()
+        except WriteFailed as exc:
+            self._write_failed(exc)
+
+    def _write_failed(self, exc: WriteFailed) -> None:
+        """The file cannot be written: say so once and stop recording (the owner of the process ends it)."""
+        if self.failure is not None:
+            return
+        self.failure = exc
+        self.get_logger().error(f"recording stopped: {exc}")
+        self.close()
 
     def _write_image(self, entry: _Entry, data: bytes, log_ns: int, pub_ns: int) -> None:
         t0 = time.perf_counter()
@@ -180,11 +203,18 @@ class RecordNode(Node):
                 self.destroy_subscription(entry.subscription)
                 entry.subscription = None
         if self._owns_recorder:
-            self.recorder.close()
+            try:
+                self.recorder.close()
+            except WriteFailed as exc:  # no room for the summary: the file ends at its last chunk
+                if self.failure is None:
+                    self.failure = exc
+                    self.get_logger().error(f"recording stopped: {exc}")
 
     def summary(self) -> str:
         """One line per channel: topic, type, messages written, bytes."""
         lines = [f"{c.topic} [{c.type_name}] {c.count} messages, {c.bytes} bytes" for c in self.recorder.channels]
+        if self.failure is not None:
+            lines.insert(0, f"written before the failure (the file keeps the first {self.failure.kept_messages}):")
         if self.images_coded:
             lines.append(f"PNG coding: {1e3 * self.encode_s / self.images_coded:.2f} ms per image "
                          f"({self.images_coded} images)")
@@ -267,15 +297,26 @@ def main(argv: list[str] | None = None) -> int:
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        while not stop.is_set():
+        while not stop.is_set() and node.failure is None:
             executor.spin_once(timeout_sec=0.1)
     finally:
         node.close()
-        print(f"closed {args.out}\n{node.summary()}\nprocess CPU time {time.process_time():.2f} s", flush=True)
+        _say(f"{'closed' if node.failure is None else 'stopped recording'} {args.out}\n{node.summary()}\n"
+             f"process CPU time {time.process_time():.2f} s")
         executor.remove_node(node)
         node.destroy_node()
         rclpy.try_shutdown()
+    if node.failure is not None:
+        return EXIT_DISK_FULL if node.failure.disk_full else EXIT_WRITE_FAILED
     return 0
+
+
+def _say(text: str) -> None:
+    """Print ``text``; where stdout is a file on the full disk, drop it (the exit code still tells)."""
+    try:
+        print(text, flush=True)
+    except OSError:
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - else the interpreter's exit flush fails again
 
 
 if __name__ == "__main__":

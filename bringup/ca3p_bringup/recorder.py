@@ -10,8 +10,13 @@ record ``ca3p_recording`` says who wrote the file.
 Crash safety: a chunk is closed and handed to the OS when it reaches ``chunk_size`` bytes or
 when ``flush_period_s`` has passed since the last one (:meth:`Recorder.maybe_flush`, also called
 from every :meth:`Recorder.write`), so a process killed with SIGKILL leaves a file whose every
-complete chunk reads (``mcap`` non-seeking reader; :func:`ca3p_bringup.bag_reader.read_messages`
+complete chunk reads (``mcap`` non-seeking reader; :class:`ca3p_bringup.bag_reader.Recording`
 recovers it) and loses at most about the last ``flush_period_s`` of data.
+
+Write errors (a full disk: ENOSPC, EDQUOT; an I/O error): the recorder closes the file and cuts it
+back to the end of its last complete chunk, so it reads like a killed recorder's file with no
+damaged tail (the cut also gives the disk back the partial chunk), and raises :class:`WriteFailed`,
+which says how many messages the file keeps; every later call raises it again.
 
 Times are integer nanoseconds: ``log_time`` = when the recorder received the message (wall clock,
 as rosbag2), ``publish_time`` = when it was sent (the DDS source timestamp where known).
@@ -26,6 +31,7 @@ Example::
 
 from __future__ import annotations
 
+import errno
 import os
 import socket
 import threading
@@ -43,6 +49,31 @@ PROFILE = "ros2"
 MESSAGE_ENCODING = "cdr"
 LIBRARY = f"ca3p_bringup recorder (mcap-python {getattr(mcap, '__version__', '?')})"
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+#: Exit codes of ``ca3p-record`` (:mod:`ca3p_bringup.record_node`) when writing failed; the bringup reads them.
+EXIT_WRITE_FAILED = 3  # an I/O error other than a full disk
+EXIT_DISK_FULL = 4  # no space left (ENOSPC) or quota exceeded (EDQUOT)
+DISK_FULL_ERRNOS = (errno.ENOSPC, errno.EDQUOT)
+
+
+class WriteFailed(OSError):
+    """Writing the recording failed; the file was closed at its last complete chunk.
+
+    ``errno``/``strerror``: the cause's; ``kept_messages``, ``kept_bytes``: what the file still holds."""
+
+    def __init__(self, path: Path, cause: OSError, kept_messages: int, kept_bytes: int, note: str = ""):
+        self.path, self.cause = path, cause
+        self.kept_messages, self.kept_bytes = kept_messages, kept_bytes
+        what = "disk full" if cause.errno in DISK_FULL_ERRNOS else "write error"
+        super().__init__(cause.errno, f"cannot write the recording {path}: {cause.strerror or cause} ({what}); "
+                                      f"closed it at its last complete chunk: {kept_messages} messages, "
+                                      f"{kept_bytes} bytes, no summary (ca3p-replay reads it){note}")
+
+    @property
+    def disk_full(self) -> bool:
+        return self.errno in DISK_FULL_ERRNOS
+
+    def __str__(self) -> str:
+        return self.strerror
 
 
 @dataclass
@@ -92,7 +123,14 @@ class Recorder:
         self._by_id: dict[int, ChannelInfo] = {}
         self._last_flush = time.monotonic()
         self._closed = False
-        self._writer.flush()
+        self.failure: WriteFailed | None = None
+        self._accepted = 0  # messages handed to the writer
+        self._good_offset, self._kept = 0, 0  # end of the last complete record on disk, messages before it
+        try:
+            self._writer.flush()
+            self._mark_good()
+        except OSError as exc:
+            raise self._fail(exc) from exc
 
     # ------------------------------------------------------------------ channels
     def add_channel(self, topic: str, type_name: str, qos_profiles: list[QosRecord] | tuple = (),
@@ -142,9 +180,17 @@ class Recorder:
             info = self._by_id.get(channel_id)
             if info is None:
                 raise ValueError(f"channel id {channel_id} was not registered with add_channel")
-            self._writer.add_message(channel_id=channel_id, log_time=log_time_ns, data=bytes(data),
-                                     publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
-                                     sequence=info.count)
+            try:
+                before = self._stream.tell()
+                self._writer.add_message(channel_id=channel_id, log_time=log_time_ns, data=bytes(data),
+                                         publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
+                                         sequence=info.count)
+                self._accepted += 1
+                if self._stream.tell() != before:  # the writer wrote a full chunk: hand it to the OS
+                    self._stream.flush()
+                    self._mark_good()
+            except OSError as exc:
+                raise self._fail(exc) from exc
             info.count += 1
             info.bytes += len(data)
             info.first_log_ns = log_time_ns if info.first_log_ns is None else min(info.first_log_ns, log_time_ns)
@@ -163,7 +209,11 @@ class Recorder:
         """Close the open chunk (if it holds messages) and hand everything to the OS (no fsync)."""
         with self._lock:
             self._check_open()
-            self._writer.flush()
+            try:
+                self._writer.flush()
+                self._mark_good()
+            except OSError as exc:
+                raise self._fail(exc) from exc
             self._last_flush = time.monotonic()
 
     # ------------------------------------------------------------------ end
@@ -172,17 +222,45 @@ class Recorder:
         return self._closed
 
     def close(self) -> None:
-        """Write the summary (statistics, indexes) and close the file; a second call does nothing."""
+        """Write the summary (statistics, indexes) and close the file; a second call does nothing.
+
+        Raises :class:`WriteFailed` when that cannot be written (the file then ends at its last
+        complete chunk)."""
         with self._lock:
             if self._closed:
                 return
-            self._closed = True
             try:
+                self._writer.flush()  # the last chunk first: it is kept even if the summary does not fit
+                self._mark_good()
                 self._writer.finish()
-            finally:
                 self._stream.close()
+            except OSError as exc:
+                raise self._fail(exc) from exc
+            finally:
+                self._closed = True
+
+    def _mark_good(self) -> None:
+        """Everything written so far is complete records on disk."""
+        self._good_offset, self._kept = self._stream.tell(), self._accepted
+
+    def _fail(self, exc: OSError) -> WriteFailed:
+        """Close the file after a write error, cut back to its last complete record; the error to raise."""
+        self._closed = True
+        try:
+            self._stream.close()  # flushes what it can, then closes the descriptor in any case
+        except OSError:
+            pass
+        note = ""
+        try:
+            os.truncate(self.path, self._good_offset)
+        except OSError as cut:
+            note = f"; its partial tail stays (cannot cut it: {cut.strerror})"
+        self.failure = WriteFailed(self.path, exc, self._kept, self._good_offset, note)
+        return self.failure
 
     def _check_open(self) -> None:
+        if self.failure is not None:
+            raise self.failure
         if self._closed:
             raise ValueError(f"recording {self.path} is closed")
 

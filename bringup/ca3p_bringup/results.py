@@ -1,6 +1,7 @@
 """The results of a run in its output folder (pure: no rclpy).
 
-- :func:`write_summary`: ``summary.json`` (NaN and infinities written as ``null``);
+- :func:`write_summary`: ``summary.json`` (NaN and infinities written as ``null``), whole or not at
+  all; :func:`save_summary` prints it on stderr where it cannot be written (a full disk);
 - :func:`plot_paths`: ``paths.png``, the table from above (``ca3p_msgs_py.plotting.draw_scene``: the
   scene at its start poses, the goal footprint dashed) with the executed target path (ground truth,
   solid red), the planned paths (latest dashed blue, earlier ones faint) and the final footprints
@@ -14,6 +15,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -39,12 +42,35 @@ def _clean(v):
     return v
 
 
+def summary_json(summary: dict) -> str:
+    """``summary`` as indented JSON (strict: NaN and infinities as ``null``)."""
+    return json.dumps(_clean(summary), indent=2, allow_nan=False) + "\n"
+
+
 def write_summary(path: str | Path, summary: dict) -> Path:
-    """Write ``summary`` as indented JSON (strict: no NaN) and return the path."""
+    """Write ``summary`` as indented JSON and return the path; the file is written whole or not at
+    all (a temporary file renamed into place: a full disk leaves no empty or cut ``summary.json``)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_clean(summary), indent=2, allow_nan=False) + "\n")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        tmp.write_text(summary_json(summary))
+        os.replace(tmp, path)
+    except OSError:
+        tmp.unlink(missing_ok=True)
+        raise
     return path
+
+
+def save_summary(out: str | Path, summary: dict, stream=None) -> Path | None:
+    """Write ``out/summary.json``; where that fails (a full disk), print the summary JSON on
+    ``stream`` (stderr) with the reason instead and return None."""
+    try:
+        return write_summary(Path(out) / "summary.json", summary)
+    except OSError as exc:
+        print(f"[bringup] summary.json could not be written in {out} ({exc.strerror or exc}); the summary:\n"
+              f"{summary_json(summary)}", file=stream or sys.stderr, end="", flush=True)
+        return None
 
 
 def plot_paths(scene: Scene, path: str | Path, executed=(), planned=(), final_poses: dict | None = None,
