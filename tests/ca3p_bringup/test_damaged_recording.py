@@ -105,16 +105,16 @@ def recordings(tmp_path_factory):
     # the zstd chunk of a diagnostics-only round: opcode, length, times, sizes, crc, "zstd", data length = 53 bytes
     zstd_start = offsets[ZSTD_ROUND] + 53
     assert data[zstd_start:zstd_start + 4] == b"\x28\xb5\x2f\xfd", "no zstd frame where expected"
-    with open(healthy, "rb") as f:
-        (index,) = [ci for ci in make_reader(f).get_summary().chunk_indexes
-                    if ci.chunk_start_offset == offsets[ZSTD_ROUND]]
-    zstd_at = zstd_start + index.compressed_size * 3 // 4  # in the entropy-coded part: zstd itself fails
+    # the frame header descriptor's reserved bit (zstd requires it zero): zstd itself fails, always. A flip
+    # deeper in the entropy-coded data fails too, or changes the output (the CRC check), or, in a padding
+    # bit, nothing: the serialized messages' padding bytes vary from run to run, so where is not fixed.
+    zstd_at = zstd_start + 4
     paths = {"healthy": healthy}
     for name, where in (("image", [image_at]), ("zstd", [zstd_at]), ("both", [image_at, zstd_at])):
         paths[name] = tmp / f"{name}.mcap"
         shutil.copy(healthy, paths[name])
         for at in where:
-            _flip(paths[name], at)
+            _flip(paths[name], at)  # bit 3
     return paths, {IMAGE_ROUND: offsets[IMAGE_ROUND], ZSTD_ROUND: offsets[ZSTD_ROUND]}
 
 
@@ -167,12 +167,12 @@ def test_a_damaged_file_without_summary_reads_past_the_damaged_chunk(recordings,
     assert rec.recovery_error  # the cut tail is still reported
 
 
-def test_info_reports_an_image_that_does_not_decode(tmp_path):
-    """A chunk without a CRC (another writer's): the image itself is checked, the damaged message is named."""
+def _crcless_recording(path: Path) -> None:
+    """Three recorded images in chunks without a CRC (as another writer may leave them), the middle one
+    with a flipped bit in its PNG data."""
     from ca3p_bringup.schemas import SCHEMA_ENCODING, schema_text
     from mcap.writer import CompressionType, Writer
 
-    path = tmp_path / "nocrc.mcap"
     payloads = [compress_serialized(_image(i)) for i in range(3)]
     with open(path, "wb") as f:
         w = Writer(f, compression=CompressionType.NONE, enable_crcs=False)
@@ -183,17 +183,63 @@ def test_info_reports_an_image_that_does_not_decode(tmp_path):
                                  {"ca3p_original_topic": "/camera/image_raw",
                                   "ca3p_original_type": "sensor_msgs/msg/Image"})
         for i, payload in enumerate(payloads):
-            w.add_message(cid, log_time=10 + i, data=payload, publish_time=10 + i)
+            w.add_message(cid, log_time=10_000_000 * (i + 1), data=payload, publish_time=10_000_000 * (i + 1))
         w.finish()
     png = _png_of(payloads[1])
-    data = path.read_bytes()
-    _flip(path, data.find(png[len(png) // 2:len(png) // 2 + 64]) + 16)
-    rec = Recording(path)
-    info = rec.info()
-    assert [(d.kind, d.topic, d.log_time_ns) for d in info.damage] == [("message", "/camera/image_raw/compressed", 11)]
+    _flip(path, path.read_bytes().find(png[len(png) // 2:len(png) // 2 + 64]) + 16)
+
+
+def test_info_reports_an_image_that_does_not_decode(tmp_path):
+    """A chunk without a CRC (another writer's): the image itself is checked, the damaged message is named."""
+    path = tmp_path / "nocrc.mcap"
+    _crcless_recording(path)
+    info = Recording(path).info()
+    assert [(d.kind, d.topic, d.log_time_ns) for d in info.damage] == [
+        ("message", "/camera/image_raw/compressed", 20_000_000)]
     out = _info(path)
     assert out.returncode == 3, out.stdout + out.stderr
     assert "image does not decode" in out.stdout, out.stdout
+
+
+@pytest.mark.ros
+def test_player_skips_an_image_that_does_not_decode(tmp_path):
+    """Through a real node: the damaged image is counted and skipped, the images before and after it arrive."""
+    import threading
+
+    import rclpy
+    from ca3p_bringup.replay import Player
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    path = tmp_path / "nocrc.mcap"
+    _crcless_recording(path)
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node("damage_player", context=context)
+        listener = rclpy.create_node("damage_listener", context=context)
+        got = []
+        listener.create_subscription(Image, "/camera/image_raw", lambda m: got.append(m.header.stamp.sec),
+                                     QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        player = Player(node, Recording(path), clock_hz=0)
+        player.prepare()
+        assert player.wait_for_subscribers(["/camera/image_raw"], 20.0) == []
+        result = {}
+        thread = threading.Thread(target=lambda: result.update(stats=player.play()))
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(listener)
+        thread.start()
+        deadline = time.monotonic() + 20.0
+        while (thread.is_alive() or len(got) < 2) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+        thread.join(5.0)
+        for n in (node, listener):
+            n.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+    assert got == [1000, 1002]
+    stats = result["stats"]
+    assert (stats.damaged_messages, stats.damaged_chunks) == (1, 0)
+    assert stats.published == {"/camera/image_raw": 2}
 
 
 @pytest.mark.ros
