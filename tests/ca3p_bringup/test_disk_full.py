@@ -110,7 +110,7 @@ def _run_bringup(processes, out: Path, *extra: str):
 @pytest.mark.ros
 @pytest.mark.slow
 def test_bringup_with_the_recording_on_a_full_disk_exits_3_disk_full(processes, tmp_path, small_disk):
-    _fill(small_disk, 64 * 1024)
+    _fill(small_disk, 128 * 1024)
     out = tmp_path / "run"
     recording = small_disk / "run.mcap"
     code, text = _run_bringup(processes, out, "--record", str(recording))
@@ -138,6 +138,5 @@ def test_bringup_with_its_output_on_a_full_disk_exits_3_and_leaves_a_summary(pro
         s = json.loads(summary_file.read_text())
     else:  # no room: on stderr, whole
         assert "summary.json could not be written" in text, text
-        s = json.loads(text[text.index("{", text.index("summary.json could not be written")):].split("\n}\n")[0]
-                       + "\n}")
+        s, _ = json.JSONDecoder().raw_decode(text, text.index("{", text.index("summary.json could not be written")))
     assert s["exit_code"] == 3 and s["reason"] == "disk full", s
