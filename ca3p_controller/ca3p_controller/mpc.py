@@ -16,7 +16,7 @@ per-mode ``l``/``u`` and calls ``update`` + ``solve`` (warm started by OSQP from
 Each QP has OSQP's ``time_limit``; the cheapest solved mode is applied (with a hysteresis in favour of the
 nominal's own mode); when none solves, the shifted previous solution is used (:attr:`MPCResult.fallback`).
 
-Defaults (:class:`MPCConfig`) and where they depart from REFERENCE.md section 5 (tuned on ``ca3p-mpc-bench`` against
+Defaults (:class:`MPCConfig`), where they depart from docs/paper_notes.md#mpc-settings (tuned on ca3p-mpc-bench against
 plants with mu and c off by +-20 %, a late noisy camera and the executor's default replan thresholds): horizon 20 x
 0.04 s (the reference's 35 x 0.03 s spans ~1 s; one step per 25 Hz tick; 0.8 s corrects offsets sooner than 1 s, see
 below), stage weights diag(200, 200, 10, 0) and terminal 200 x those (the reference's 10 diag(3, 3, 0.1, 0): a 1 cm
@@ -67,10 +67,10 @@ _OK = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 
 @dataclass
 class MPCConfig:
-    """MPC settings, state order (x, y, theta, s); where the defaults depart from REFERENCE.md section 5 and why:
+    """MPC settings, state order (x, y, theta, s); where the defaults depart from docs/paper_notes.md#mpc-settings:
     see the module docstring."""
 
-    #: steps (REFERENCE: 35 x 0.03 s). 20 x 0.04 s = 0.8 s, one step per 25 Hz tick. Was 25 (~1 s): with the weights
+    #: steps (the reference: 35 x 0.03 s). 20 x 0.04 s = 0.8 s, one step per 25 Hz tick. Was 25 (~1 s): with the weights
     #: below the shorter horizon corrects offsets sooner (bench, no time limits, worst of the 1cm+15deg / -1cm-15deg
     #: offsets on the 4 plants: 25 steps 3.08 s, 20 steps 2.64 s; see the module docstring) and is cheaper
     horizon: int = 20
@@ -193,7 +193,7 @@ def linearise(body: PushedBody, face: int, xs, us, dt: float, h: float = 1e-6):
 def rod_velocity_world(body: PushedBody, face: int, x, u) -> np.ndarray:
     """Rod velocity in ``world`` (m/s, (..., 2)) that realises input ``u`` at state ``x``.
 
-    ``R(theta) (J_c A J_c^T f + slide_rate t)`` (REFERENCE.md section 4, "forces to pusher speed"); the
+    ``R(theta) (J_c A J_c^T f + slide_rate t)`` (docs/paper_notes.md#pushing-mechanics); the
     rod axis is rigidly offset from the contact point along the normal, so it moves with it.
     """
     x, u = np.asarray(x, float), np.asarray(u, float)

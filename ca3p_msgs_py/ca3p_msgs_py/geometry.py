@@ -114,7 +114,7 @@ def limit_surface_c(vertices: np.ndarray, centre: np.ndarray | None = None) -> f
 
     c is the mean distance of the footprint from ``centre`` (default: the area centroid),
     the ratio of the maximum friction moment to the maximum friction force. For a rectangle
-    with half sides p, q this equals REFERENCE.md's closed form (1/c^2 = 726.1 for 0.07 x 0.12).
+    with half sides p, q this is the closed form of docs/paper_notes.md#limit-surface (1/c^2 = 726.1 for 0.07 x 0.12).
     """
     v = np.asarray(vertices, float)
     c0 = area_centroid(v) if centre is None else np.asarray(centre, float)

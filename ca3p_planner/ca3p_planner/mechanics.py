@@ -13,7 +13,7 @@ Frames and names used throughout:
 * **face i** runs from vertex ``i`` to ``i + 1`` (boxes: 0 = +x, 1 = +y, 2 = -x, 3 = -y); its tangent
   ``t`` is the counter-clockwise edge direction, its inward normal ``n = rot(+90 deg) t``. The contact
   offset ``s`` (m) is measured from the face midpoint along ``t``.
-* **face frame** (REFERENCE.md section 4): x axis = ``n``, y axis = ``rot(+90 deg) n = -t``. For the back
+* **face frame** (docs/paper_notes.md#pushing-mechanics): x axis = ``n``, y axis = ``rot(+90 deg) n = -t``. For the back
   face (2, body -x) of a box it is the body frame. Motion-cone slopes ``v_t / v_n`` and the ``Q, b``
   formula use this frame, so the face-frame tangential component is *minus* the component along ``t``.
 * Input ``u = (f_n, f_t, slide_rate)``: ``f_n`` along ``n``, ``f_t`` along ``t`` (both m/s, normalised),
@@ -70,7 +70,7 @@ def limit_surface_scale(body_mass: float, target_mass: float) -> float:
 
 
 def sticking_twist_from_velocity(c, px, py, vn, vt):
-    """Sticking body twist ``(v_x, v_y, omega)`` for a pusher velocity, face frame (REFERENCE.md section 4).
+    """Sticking body twist ``(v_x, v_y, omega)`` for a pusher velocity (docs/paper_notes.md#pushing-mechanics).
 
     ``c`` limit-surface length (m), ``(px, py)`` contact point in the face frame (m), ``(vn, vt)`` the
     pusher velocity along the face frame's x (inward normal) and y axes (m/s). Returns
@@ -235,7 +235,7 @@ class PushedBody:
         return np.stack([np.sum(p * n, -1), np.sum(p * _rot90(n), -1)], axis=-1)
 
     def motion_cone(self, face, s):
-        """Motion-cone slopes ``(gamma_t, gamma_b)`` of ``v_y / v_n`` in the face frame (REFERENCE.md 4).
+        """Motion-cone slopes ``(gamma_t, gamma_b)`` of ``v_y / v_n`` (docs/paper_notes.md#pushing-mechanics).
 
         The pusher sticks iff ``gamma_b <= v_y / v_n <= gamma_t``, with ``v_y`` the pusher velocity along
         the face frame's y axis (= ``-t``). ``gamma_t`` is reached with ``f_t = -mu f_n``, ``gamma_b`` with

@@ -42,10 +42,10 @@ class PlannerOptions:
     makes switches free (0); the default 0.01 about halves the face switches of a plan (each costs the closed loop
     a lift, a move and an approach). ca3p-bench on paper_scene1, 30 trials (13-14 Dec, under the authors' rule of no
     switch in contact): 20/30 validated, 5.4 switches and 0.73 m per plan with 0.01; 22/30, 9.1 switches and 0.80 m
-    with 0 (see the README's benchmark section).
+    with 0 (docs/results.md#planner-benchmark-ca3p-bench).
     ``switch_in_contact`` (CA3P and CA3P-s): whether the pusher may switch faces while the target touches an
     obstacle. Quasi-statically nothing moves while the rod is off the target, so it may (default), wherever the
-    rod fits at the new face; False is the authors' rule (REFERENCE.md section 2).
+    rod fits at the new face; False is the authors' rule (docs/paper_notes.md#planner-settings).
     """
 
     time_limit: float = 50.0

@@ -1,4 +1,4 @@
-"""RRTc baseline (Zhou, Hou & Mason, "Pushing revisited"; REFERENCE.md section 4).
+"""RRTc baseline (Zhou, Hou & Mason, "Pushing revisited"; docs/paper_notes.md#rrtc-baseline).
 
 An RRT in ``(x, y, theta)`` whose edges are Dubins paths of the differentially flat output, pushed
 with sticking contact at the midpoint of one face per edge, so the slider follows curves of bounded

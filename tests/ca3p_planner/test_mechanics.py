@@ -1,4 +1,4 @@
-"""Quasi-static pusher-slider mechanics checked against hand-derived physics (REFERENCE.md section 4)."""
+"""Quasi-static pusher-slider mechanics checked against hand-derived physics (docs/paper_notes.md#pushing-mechanics)."""
 
 import math
 
@@ -124,7 +124,7 @@ def test_mass_scaling_halves_twist():
 
 
 def test_minimum_turning_radius_at_cone_edge(slider):
-    # REFERENCE.md 4: the flat output c^2/r ahead of the centre turns with radius c^2/(mu r) = 0.131 m
+    # docs/paper_notes.md#rrtc-baseline: the flat output c^2/r ahead of the centre turns with radius c^2/(mu r) = 0.131
     r = 0.035
     radius = slider.c**2 / (0.3 * r)
     assert radius == pytest.approx(0.131, abs=5e-4)

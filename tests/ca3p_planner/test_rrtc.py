@@ -74,7 +74,7 @@ def test_batched_goal_paths_match_one_path_at_a_time():
 
 
 def test_flat_steering_radius_matches_reference():
-    # REFERENCE.md 4: minimum turning radius c^2 / (mu r) = 0.131 m for 0.07 x 0.12 pushed on its 0.12 face
+    # docs/paper_notes.md#rrtc-baseline: least turning radius c^2/(mu r) = 0.131 m for 0.07 x 0.12 on its 0.12 m face
     scene = load_scene("paper_scene4")
     body = PushedBody.from_body(scene.target, scene.target.mass, 0.3)
     steer = FlatSteer(body)

@@ -47,7 +47,7 @@ def scene():
 
 
 def c_box(a=A, b=B):
-    """Closed-form limit-surface length of an a x b box (REFERENCE.md)."""
+    """Closed-form limit-surface length of an a x b box (docs/paper_notes.md#limit-surface)."""
     p, q = a / 2, b / 2
     d = math.hypot(p, q)
     return (2 * p * q * d + p ** 3 * math.log((q + d) / p) + q ** 3 * math.log((p + d) / q)) / (6 * p * q)
