@@ -4,7 +4,7 @@ Example::
 
     def main(argv=None) -> int:
         return run_node(PlannerNode, argv, threads=3, usage="planner_node [--ros-args -p scene_file:=NAME]",
-                        doc=__doc__)
+                        doc=__doc__, params=TABLE)
 """
 
 from __future__ import annotations
@@ -18,21 +18,21 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, Si
 
 from ..environment import apply_to_current_process
 from ..errors import SceneError
+from ..parameters import ParamTable, help_text
 
 
 def run_node(make_node: Callable, argv=None, *, threads: int = 1, usage: str = "", doc: str = "",
-             on_exit: Callable | None = None) -> int:
+             on_exit: Callable | None = None, params: ParamTable | None = None) -> int:
     """Run one node until Ctrl-C, SIGTERM (rclpy's handler) or shutdown; returns the exit code.
 
     ``make_node()`` builds the node after ``rclpy.init``; a ``SceneError``/``ValueError``/bad parameter there is
     printed and gives exit code 2. ``threads > 1`` spins a MultiThreadedExecutor. ``on_exit(node)``
-    runs before the node is destroyed (e.g. to stop a robot).
+    runs before the node is destroyed (e.g. to stop a robot). ``-h``/``--help`` prints ``doc`` in plain text,
+    ``usage`` and the parameter table ``params``, and returns 0 without starting ROS.
     """
     args = list(sys.argv if argv is None else argv)
     if "-h" in args[1:] or "--help" in args[1:]:
-        print(doc.strip())
-        if usage:
-            print(f"\nusage: {usage}")
+        print(help_text(doc, usage, params))
         return 0
     apply_to_current_process()
     rclpy.init(args=args)
