@@ -72,15 +72,19 @@ class Frame:
 
 @dataclass
 class SupervisorConfig:
-    max_replans: int = 4  #: replans after execution failures before the run fails
-    max_plan_failures: int = 3  #: failed /plan answers (per run) before the run fails
+    #: replans after execution failures before the run fails (a cluttered scene may need several: a push that
+    #: loses contact or an obstacle that slides off its prediction each costs one)
+    max_replans: int = 12
+    #: failed /plan answers (per run) before the run fails (a timeout or a stale scene may pass)
+    max_plan_failures: int = 5
     plan_wait_s: float = 10.0  #: s (sim) to wait for the control sequence of an answered request
     plan_timeout_s: float = 120.0  #: s (sim) to wait for a /plan answer before counting a failed request
     retry_delay_s: float = 1.0  #: s (sim) between a failed /plan request and the next one
     stale_time_s: float = 3.0  #: s without a target measurement that stops the pusher while it touches the target
     rod_stale_time_s: float = 0.5  #: s without a rod pose that stops the pusher (always)
-    #: clear the camera's view of the target and wait for a fresh target pose before each /plan request
-    clear_view: bool = False
+    #: clear the camera's view of the target and wait for a fresh target pose before each /plan request (the
+    #: rod hides the target's marker while it pushes: a plan from a stale pose starts off the target)
+    clear_view: bool = True
     camera_position: tuple[float, float, float] | None = None  #: m, world; None: no occlusion check
     marker_height: float = 0.05  #: m, height of the target's marker (its top face) above the table
     #: ((x_lo, x_hi), (y_lo, y_hi)) m the rod's parking spot stays inside; None: anywhere

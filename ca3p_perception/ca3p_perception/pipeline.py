@@ -39,7 +39,7 @@ class PerceptionConfig:
     reference_id: int = 0
     reference_size: float = 0.05
     reference_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    marker_thickness: float = 0.0  # m above the top face
+    marker_thickness: float = 0.0005  # m above the top face (ca3p_sim lifts its markers 0.5 mm: MARKER_LIFT)
     max_reprojection_px: float = 1.5
     side_tolerance: float = 0.12  # relative
     refine_edges: bool = True

@@ -28,10 +28,14 @@ from scipy.optimize import least_squares
 from .detector import marker_object_points
 from .pose import Camera, camera_from_reference, invert, measure_marker_on_plane, planar_transform
 
+WORLD_FRAME_SOURCES = ("tabletop", "reference")  #: where the camera's pose in world comes from
+
 
 @dataclass(frozen=True)
 class WorldFrameConfig:
-    source: str = "reference"  # "reference" or "tabletop"
+    #: "tabletop": the camera pose of tabletop.yaml (0.1 mm in the sim); "reference": solved from the reference
+    #: marker on the table (no extrinsic calibration needed, mm-level)
+    source: str = "tabletop"
     use_prior_for_ambiguity: bool = True  # tabletop camera normal picks between the IPPE solutions
     refine_with_bodies: bool = True
     window: int = 30  # frames averaged (static camera)
@@ -96,8 +100,9 @@ class WorldFrameEstimator:
     """The camera pose in world, kept across frames (see the module docstring)."""
 
     def __init__(self, config: WorldFrameConfig, reference_size: float, reference_pose, prior_T: np.ndarray | None):
-        if config.source not in ("reference", "tabletop"):
-            raise ValueError(f"world_frame.source must be 'reference' or 'tabletop', got {config.source!r}")
+        if config.source not in WORLD_FRAME_SOURCES:
+            raise ValueError(f"world_frame.source must be one of {', '.join(WORLD_FRAME_SOURCES)}, "
+                             f"got {config.source!r}")
         if config.source == "tabletop" and prior_T is None:
             raise ValueError("world_frame.source 'tabletop' needs the camera pose of tabletop.yaml")
         self.config, self.reference_size, self.reference_pose = config, float(reference_size), tuple(reference_pose)

@@ -18,6 +18,13 @@ from ca3p_controller.supervisor import Frame, RunState, RunSupervisor, Superviso
 
 BODY, HEIGHT = box_body("paper_scene4")
 DT = 0.04
+#: the defaults these tests were written against (the node's values became the dataclass defaults: 12, 5, True)
+LEGACY = dict(max_replans=4, max_plan_failures=3, clear_view=False)
+
+
+def _config(**changes) -> SupervisorConfig:
+    """SupervisorConfig with the LEGACY defaults, then ``changes``."""
+    return SupervisorConfig(**{**LEGACY, **changes})
 
 
 def _plan(plan_id: int = 1_000_000_001):
@@ -33,7 +40,7 @@ class Loop:
         p0 = np.asarray(plan.steps[0].pose, float)
         rod0 = np.array([*(BODY.rod_position(p0, plan.steps[0].face, 0.0) - [0.03, 0.0]), 0.02])
         self.plant = BenchPlant(BODY, p0, rod0, PlantConfig(seed=4))
-        self.sup = RunSupervisor(BODY, HEIGHT, cfg)
+        self.sup = RunSupervisor(BODY, HEIGHT, cfg or _config())
         self.t = 0.0
         self.last_stamp: float | None = 0.0
         self.camera_on = True
@@ -110,7 +117,7 @@ def test_a_plan_starting_far_from_the_current_state_is_rejected_and_replanned():
 
 
 def test_replans_are_bounded_and_end_in_a_safe_failure():
-    loop = _started(SupervisorConfig(max_replans=2))
+    loop = _started(_config(max_replans=2))
     loop.plant.x[0] += 0.05
     for k in range(3):  # every answer starts 5 cm off: rejected, replanned twice, then the run fails
         assert not loop.answer()
@@ -125,7 +132,7 @@ def test_replans_are_bounded_and_end_in_a_safe_failure():
 
 
 def test_failed_plan_requests_are_bounded_and_retried_after_a_delay():
-    cfg = SupervisorConfig(max_plan_failures=3, retry_delay_s=0.2)
+    cfg = _config(max_plan_failures=3, retry_delay_s=0.2)
     loop = _started(cfg)
     for k in range(3):
         loop.sup.on_plan_answer(None, loop.t, "empty path", request_id=loop.requests[-1])
@@ -139,7 +146,7 @@ def test_failed_plan_requests_are_bounded_and_retried_after_a_delay():
 
 
 def test_a_request_that_gets_no_answer_times_out_and_counts_as_a_failure():
-    loop = _started(SupervisorConfig(plan_timeout_s=0.5, retry_delay_s=0.0))
+    loop = _started(_config(plan_timeout_s=0.5, retry_delay_s=0.0))
     loop.run_until(lambda o: o.request_plan, 1.0)
     assert loop.sup.plan_failures == 1 and "no /plan answer" in loop.sup.message
     assert loop.requests == [1, 2]
@@ -147,7 +154,7 @@ def test_a_request_that_gets_no_answer_times_out_and_counts_as_a_failure():
 
 def test_a_short_loss_of_the_target_is_bridged_then_the_push_stops_and_asks_for_a_new_plan():
     """The rod hides the marker while pushing: the model carries the estimate for ``stale_time``, then stop."""
-    loop = _started(SupervisorConfig(stale_time_s=1.0, executor=ExecutorConfig(stale_time=1.0)))
+    loop = _started(_config(stale_time_s=1.0, executor=ExecutorConfig(stale_time=1.0)))
     assert loop.answer()
     loop.run_until(lambda o: o.command is not None and o.command.phase is Phase.PUSH, 8.0)
     moving = loop.run_until(lambda o: np.linalg.norm(o.velocity[:2]) > 0.01, 2.0)
@@ -166,7 +173,7 @@ def test_the_rod_closes_in_and_touches_while_the_target_is_stale_then_pushes_on_
     so free motion and the slow approach go on without frames; the push that follows runs on the model for
     ``stale_time`` counted from the touch, then stops (the old rule stopped the approach 1 s after the last
     frame, a rod standing at the face that hid the marker for good: 'blocked' replans over and over)."""
-    loop = _started(SupervisorConfig(stale_time_s=1.0, executor=ExecutorConfig(stale_time=1.0)))
+    loop = _started(_config(stale_time_s=1.0, executor=ExecutorConfig(stale_time=1.0)))
     assert loop.answer()
     assert np.linalg.norm(loop.tick().velocity) > 0.01  # approaching
     loop.camera_on = False
@@ -189,7 +196,7 @@ CAMERA = (0.25, 0.80, 0.72)  # tabletop.yaml's camera: on the +y side of the tab
 
 def test_a_replan_first_takes_the_rod_out_of_the_cameras_view_and_waits_for_a_fresh_pose():
     """The root cause of stale replans: the rod, stopped on the camera's side of the target, hides its marker."""
-    cfg = SupervisorConfig(clear_view=True, camera_position=CAMERA, marker_height=HEIGHT,
+    cfg = _config(clear_view=True, camera_position=CAMERA, marker_height=HEIGHT,
                            workspace=((0.0, 0.5), (0.0, 0.5)))
     sup = RunSupervisor(BODY, HEIGHT, cfg)
     target = (0.25, 0.2, 0.0)
@@ -222,7 +229,7 @@ def test_a_replan_first_takes_the_rod_out_of_the_cameras_view_and_waits_for_a_fr
 
 
 def test_with_the_view_clear_the_request_waits_only_for_the_next_frame_and_not_forever():
-    cfg = SupervisorConfig(clear_view=True, camera_position=CAMERA, marker_height=HEIGHT, view_wait_s=0.5)
+    cfg = _config(clear_view=True, camera_position=CAMERA, marker_height=HEIGHT, view_wait_s=0.5)
     sup = RunSupervisor(BODY, HEIGHT, cfg)
     rod = np.array([0.25, 0.0, 0.13])  # the home pose, behind the target: nothing to clear
     sup.set_goal((0.25, 0.45, 0.0), 0.0)
@@ -270,14 +277,14 @@ def test_pause_holds_the_rod_and_freezes_the_plans_clock():
 
 
 def test_bad_goal_is_refused_with_a_clear_error():
-    sup = RunSupervisor(BODY, HEIGHT)
+    sup = RunSupervisor(BODY, HEIGHT, _config())
     with pytest.raises(ValueError, match="goal must be 3 finite numbers"):
         sup.set_goal((0.1, np.nan, 0.0), 0.0)
     assert sup.state is RunState.IDLE
 
 
 def test_a_plan_that_ends_off_the_goal_is_replanned_not_reported_as_success():
-    cfg = SupervisorConfig(goal_tolerance=(0.01, 0.1))
+    cfg = _config(goal_tolerance=(0.01, 0.1))
     loop = Loop(_plan(), cfg)
     end = np.asarray(loop.plan.steps[-1].pose, float)
     loop.sup.set_goal(end + [0.0, 0.03, 0.0], loop.t)  # 3 cm beyond where the plan ends
@@ -300,7 +307,7 @@ def test_with_no_fresh_pose_at_the_clearing_spot_the_rod_parks_behind_the_target
     """The clearing spot is chosen for where the target is thought to be; when no fresh pose comes there (the
     guess was off, seen after a blind push in the sim), the rod moves behind the target as the camera sees it
     (it cannot be between the camera and the marker there), waits again, then the plan is asked for anyway."""
-    cfg = SupervisorConfig(clear_view=True, camera_position=CAMERA, marker_height=HEIGHT,
+    cfg = _config(clear_view=True, camera_position=CAMERA, marker_height=HEIGHT,
                            workspace=((0.0, 0.5), (0.0, 0.5)), view_wait_s=1.0)
     sup = RunSupervisor(BODY, HEIGHT, cfg)
     target = (0.25, 0.2, 0.0)
@@ -323,7 +330,7 @@ def test_with_no_fresh_pose_at_the_clearing_spot_the_rod_parks_behind_the_target
 def test_after_a_blind_push_the_view_is_cleared_for_the_estimated_target_not_its_last_measurement():
     """A push on the model after the marker was hidden moves the target centimetres from its last measured pose;
     the clearing after the failure aims at the executor's estimate, and the next measurement replaces it."""
-    loop = Loop(_plan(), SupervisorConfig(stale_time_s=1.0, executor=ExecutorConfig(stale_time=1.0), clear_view=True,
+    loop = Loop(_plan(), _config(stale_time_s=1.0, executor=ExecutorConfig(stale_time=1.0), clear_view=True,
                                           camera_position=CAMERA, marker_height=HEIGHT))
     loop.sup.set_goal(loop.plan.steps[-1].pose, loop.t)
     loop.run_until(lambda o: o.request_plan, 5.0)
@@ -355,7 +362,7 @@ def test_a_stale_rod_pose_stops_the_pusher():
 
 def test_free_motion_that_does_not_move_the_rod_fails_and_replans():
     """An unreachable waypoint or a rod resting on a body must not hang the run (nor push on forever)."""
-    loop = _started(SupervisorConfig(stuck_time_s=1.0))
+    loop = _started(_config(stuck_time_s=1.0))
     assert loop.answer()
     rod = loop.plant.rod_position()  # the arm does not follow: the rod stays here
     outs = []
@@ -384,7 +391,7 @@ def test_clearing_lifts_a_low_rod_straight_up_even_when_it_hides_nothing():
 
 def test_a_target_at_the_goal_mid_plan_ends_the_plan_with_a_retreat_and_succeeds():
     """The rest of the plan could only carry the target out of the goal again: stop there."""
-    cfg = SupervisorConfig(goal_tolerance=(0.01, 0.1))
+    cfg = _config(goal_tolerance=(0.01, 0.1))
     loop = Loop(_plan(), cfg)
     end = np.asarray(loop.plan.steps[-1].pose, float)
     start = np.asarray(loop.plan.steps[0].pose, float)
@@ -408,7 +415,7 @@ def _first_steps(plan, n: int):
 
 def test_a_one_step_plan_for_a_goal_already_reached_is_success_without_execution():
     """The planner answers a goal within its tolerance of the target with a 1-step plan: nothing to push."""
-    cfg = SupervisorConfig(goal_tolerance=(0.01, 0.1))
+    cfg = _config(goal_tolerance=(0.01, 0.1))
     loop = Loop(_plan(), cfg)
     here = loop.plant.pose.copy()
     loop.sup.set_goal(here + [0.001, 0.0, 0.0], loop.t)  # 1 mm away
@@ -451,7 +458,7 @@ def _malformed(plan, kind: str):
 @pytest.mark.parametrize("kind", ["no_points", "one_point_off_goal", "face_99", "negative_time",
                                   "decreasing_time", "huge_force"])
 def test_a_malformed_control_sequence_is_refused_with_its_field_named_and_replanned(kind):
-    cfg = SupervisorConfig(goal_tolerance=(0.01, 0.1))
+    cfg = _config(goal_tolerance=(0.01, 0.1))
     loop = _started(cfg)
     bad, text = _malformed(loop.plan, kind)
     assert not loop.answer(bad)

@@ -143,7 +143,8 @@ def test_unknown_marker_ids_are_reported_and_skipped(world3):
 
 def test_no_intrinsics_yet_is_a_status_not_a_crash():
     scene = load_scene("paper_scene0")
-    core = ScenePerception(scene, PerceptionConfig.from_tabletop(TT, world=WorldFrameConfig(source="tabletop")), TT)
+    core = ScenePerception(scene, PerceptionConfig.from_tabletop(TT, marker_thickness=0.0,  # the old default
+                                                                 world=WorldFrameConfig(source="tabletop")), TT)
     res = core.process(np.zeros((480, 640), np.uint8), 5)
     assert not res.ok and "CameraInfo" in res.status
     core.set_intrinsics(TT.camera.K)
