@@ -9,13 +9,13 @@ of the node's clock (sim time under ``use_sim_time``) and one status per tick on
 ``controller/pause`` (SetBool) holds it (the plan's clock stops with it). The pusher stops when
 the rod pose goes stale, or the target's while the rod touches it. Before each /plan request the
 rod leaves the camera's line of sight to the target and the node waits for a fresh target pose
-(``clear_view``; the camera position from ``tabletop.yaml``). A run succeeds when the plan is executed and
+(``clear_view``; the camera position from ``tabletop_file``). A run succeeds when the plan is executed and
 the target is within the scene's ``goal.execution_tolerance`` of the goal; otherwise it replans
 (bounded by ``max_replans``); a 1-step plan (the goal already met) is success with nothing executed. A
 control sequence is checked before it runs (:func:`~ca3p_controller.plan_check.check_control_sequence`).
 Every subscription, service, timer and /plan answer callback turns an exception into a refusal with the
-reason, logged and in the status: the node outlives any input. Parameters and defaults:
-``config/controller.yaml``.
+reason, logged and in the status: the node outlives any input. Parameters: ``controller_node --help``
+(:mod:`ca3p_controller.parameters`); ``config/controller.yaml`` holds the bringup's overrides.
 """
 
 from __future__ import annotations
@@ -31,15 +31,15 @@ from ca3p_msgs_py.codecs.pose import planar_from_pose_stamped
 from ca3p_msgs_py.codecs.scene_markers import markers_to_scene
 from ca3p_msgs_py.codecs.time import time_to_ns
 from ca3p_msgs_py.errors import CodecError, SceneError
+from ca3p_msgs_py.ros.parameters import declare_table
 from ca3p_msgs_py.ros.qos import LATCHED_QOS, qos_for
 from ca3p_msgs_py.ros.spin import run_node
-from ca3p_msgs_py.scene_io import DEFAULT_SCENE, load_scene
+from ca3p_msgs_py.scene_io import load_scene
 from ca3p_msgs_py.tabletop import load_tabletop
 from ca3p_planner.mechanics import PushedBody
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.srv import GetPlan
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.node import Node
 from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
@@ -47,7 +47,7 @@ from visualization_msgs.msg import MarkerArray
 
 from ca3p_msgs_py import names
 
-from .executor import ExecutorConfig
+from .parameters import NODE_NAME, TABLE, supervisor_config
 from .supervisor import Frame, RunState, RunSupervisor, SupervisorConfig
 
 STATUS_NAME = "ca3p_controller: execution"
@@ -55,64 +55,22 @@ READY_LOG = "controller_node ready"
 MAX_KEPT_CONTROLS = 8  #: control sequences kept while waiting for the one a /plan answer names
 
 
-def _float(lo: float, hi: float, text: str) -> ParameterDescriptor:
-    return ParameterDescriptor(description=text, floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)])
-
-
 class ControllerNode(Node):
     """See the module docstring."""
 
     def __init__(self, **kwargs):
-        super().__init__("ca3p_controller", **kwargs)
-        p = self.declare_parameter
-        p("scene_file", DEFAULT_SCENE, ParameterDescriptor(description="scene geometry (name or ca3p-scene/1 path)"))
-        p("control_rate", 25.0, _float(1.0, 500.0, "control and command rate, Hz of the node's clock"))
-        p("push_speed", 0.05, _float(0.001, 0.2, "rod speed of the re-timed nominal while pushing, m/s"))
-        p("free_speed", 0.1, _float(0.001, 0.5, "rod speed in free motion, m/s"))
-        p("max_position_error", 0.02, _float(0.001, 1.0, "tracking error that triggers a replan, m"))
-        p("max_angle_error", 0.2, _float(0.01, 3.14, "tracking error that triggers a replan, rad"))
-        p("max_obstacle_deviation", 0.03, _float(0.001, 1.0, "obstacle distance from its prediction "
-                                                           "that triggers a replan, m"))
-        p("max_lag", 1.5, _float(0.0, 60.0, "tracking errors are measured to the nearest nominal point at most "
-                                            "this far behind the nominal's clock (0 = to the clock's), s"))
-        p("goal_stop_fraction", 0.7, _float(0.0, 1.0, "a fresh target pose within this fraction of the execution "
-                                                      "tolerance ends the plan early (0 = never)"))
-        p("max_replans", 12, ParameterDescriptor(description="replans per run before it fails",
-                                                integer_range=[IntegerRange(from_value=0, to_value=100, step=1)]))
-        p("max_plan_failures", 5, ParameterDescriptor(description="failed /plan answers per run before it fails",
-                                                      integer_range=[IntegerRange(from_value=1, to_value=100, step=1)]))
-        p("plan_timeout", 120.0, _float(1.0, 3600.0, "wait for a /plan answer before it counts as failed, s"))
-        p("stale_time", 3.0, _float(0.05, 10.0, "target measurement age that stops the pusher while it touches "
-                                                "the target (the model carries the estimate until then), s"))
-        p("clear_view", True, ParameterDescriptor(description="before each /plan request, move the rod out of "
-                                                  "the camera's view of the target and wait for a fresh pose"))
-        p("tabletop", "", ParameterDescriptor(description="tabletop.yaml path for the camera position "
-                                              "('' = the one shipped with ca3p_msgs_py)"))
-        p("view_distance", 0.1, _float(0.02, 1.0, "distance of the rod's parking spot from the target "
-                                                  "while it clears the view, m"))
-        p("view_wait", 3.0, _float(0.0, 60.0, "wait for a fresh target pose after clearing the view "
-                                              "before asking /plan anyway, s"))
-        p("scene_topic", names.SCENE_STATE, ParameterDescriptor(description="scene-state MarkerArray topic"))
-        p("rod_topic", names.ROD_TIP_POSE, ParameterDescriptor(description="rod tip PoseStamped topic (world)"))
-        g = lambda name: self.get_parameter(name).value  # noqa: E731
-        self.scene = load_scene(g("scene_file"))
-        self.period = 1.0 / float(g("control_rate"))
-        ecfg = ExecutorConfig(push_speed=float(g("push_speed")), free_speed=float(g("free_speed")),
-                              control_period=self.period, max_position_error=float(g("max_position_error")),
-                              max_angle_error=float(g("max_angle_error")),
-                              max_obstacle_deviation=float(g("max_obstacle_deviation")),
-                              stale_time=float(g("stale_time")), max_lag=float(g("max_lag")))
-        camera = load_tabletop(g("tabletop") or None).camera.position
+        super().__init__(NODE_NAME, **kwargs)
+        values = declare_table(self, TABLE, apply=self.on_parameters)
+        self.scene = load_scene(values["scene_file"])
+        self.period = 1.0 / float(values["control_rate"])
+        camera = load_tabletop(values["tabletop_file"] or None).camera.position
         body = PushedBody.target_of(self.scene)
         clear_height = max(b.height for b in self.scene.bodies)  # the rod moves over the tallest body
-        self.supervisor = RunSupervisor(body, clear_height, SupervisorConfig(
-            max_replans=int(g("max_replans")), max_plan_failures=int(g("max_plan_failures")),
-            plan_timeout_s=float(g("plan_timeout")), stale_time_s=float(g("stale_time")), executor=ecfg,
-            clear_view=bool(g("clear_view")), camera_position=tuple(float(v) for v in camera),
-            marker_height=float(self.scene.target.height), view_distance=float(g("view_distance")),
-            view_wait_s=float(g("view_wait")), goal_stop_fraction=float(g("goal_stop_fraction")),
+        self.params = values
+        self.supervisor = RunSupervisor(body, clear_height, supervisor_config(values, SupervisorConfig(
+            camera_position=tuple(float(v) for v in camera), marker_height=float(self.scene.target.height),
             workspace=(tuple(self.scene.workspace_x), tuple(self.scene.workspace_y)),
-            goal_tolerance=(self.scene.goal.execution_tolerance.position, self.scene.goal.execution_tolerance.angle)))
+            goal_tolerance=(self.scene.goal.execution_tolerance.position, self.scene.goal.execution_tolerance.angle))))
         self.rod: np.ndarray | None = None
         self.rod_stamp: float | None = None
         self.target_pose = None
@@ -130,15 +88,22 @@ class ControllerNode(Node):
                                  qos_for(names.GOAL_POSE))
         self.create_subscription(JointTrajectory, names.PLAN_CONTROL,
                                  guard("control sequence", self.on_control, self._control_failed), LATCHED_QOS)
-        self.create_subscription(MarkerArray, g("scene_topic"), guard("scene message", self.on_scene, self._ignored),
-                                 qos_for(names.SCENE_STATE))
-        self.create_subscription(PoseStamped, g("rod_topic"), guard("rod tip pose", self.on_rod, self._ignored),
+        self.create_subscription(MarkerArray, values["scene_topic"],
+                                 guard("scene message", self.on_scene, self._ignored), qos_for(names.SCENE_STATE))
+        self.create_subscription(PoseStamped, values["rod_topic"], guard("rod tip pose", self.on_rod, self._ignored),
                                  qos_for(names.ROD_TIP_POSE))
         self.plan_client = self.create_client(GetPlan, names.PLAN_SERVICE)
         self.create_service(Trigger, names.CONTROLLER_STOP, guard("stop", self.on_stop, self._service_failed))
         self.create_service(SetBool, names.CONTROLLER_PAUSE, guard("pause", self.on_pause, self._service_failed))
         self.create_timer(self.period, guard("control tick", self.on_tick, self._tick_failed, throttle=True))
         self.get_logger().info(f"{READY_LOG}: scene {self.scene.name}, {1 / self.period:.0f} Hz")
+
+    def on_parameters(self, changed: dict) -> None:
+        """Accepted changes (checked against ``TABLE``): the supervisor's limits at once, execution from the
+        next plan on."""
+        self.params = {**self.params, **changed}
+        self.supervisor.cfg = supervisor_config(self.params, self.supervisor.cfg)
+        self.get_logger().info(f"parameters changed: {changed}")
 
     def now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
@@ -359,7 +324,7 @@ def _stop_pusher(node: ControllerNode) -> None:
 
 
 def main(argv=None) -> int:
-    return run_node(ControllerNode, argv, doc=__doc__, on_exit=_stop_pusher,
+    return run_node(ControllerNode, argv, doc=__doc__, on_exit=_stop_pusher, params=TABLE,
                     usage="controller_node [--ros-args -p scene_file:=NAME -p control_rate:=25.0 ...]")
 
 

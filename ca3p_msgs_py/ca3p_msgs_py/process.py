@@ -11,7 +11,7 @@ Example::
 
     from ca3p_msgs_py.process import start_node
 
-    with start_node("ca3p-sim", name="sim", domain_id=42, ros_args=["-p", "scene:=paper_scene0"]) as sim:
+    with start_node("ca3p-sim", name="sim", domain_id=42, ros_args=["-p", "scene_file:=paper_scene0"]) as sim:
         ...                       # talk to it over DDS
         assert sim.poll() is None  # still running
     print(sim.returncode, sim.log_path.read_text())

@@ -39,7 +39,7 @@ from ca3p_msgs_py import geometry  # noqa: E402
 from .image_conv import image_to_gray, rgb_to_image_fields  # noqa: E402
 from .pipeline import PerceptionConfig, ScenePerception  # noqa: E402
 from .synthetic import degrade  # noqa: E402
-from .world_frame import WorldFrameConfig  # noqa: E402
+from .world_frame import WORLD_FRAME_SOURCES, WorldFrameConfig  # noqa: E402
 
 TARGETS = {"pos_mean_mm": 1.0, "yaw_mean_deg": 0.5, "pos_p95_mm": 2.0, "yaw_p95_deg": 1.5,
            "detection_rate": 0.99, "ms_per_frame": 15.0}
@@ -127,7 +127,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scenes", default="paper_scene0,paper_scene1,paper_scene2,paper_scene3,paper_scene4")
     ap.add_argument("--layouts", type=int, default=200, help="layouts per scene (default 200)")
     ap.add_argument("--renderer", default="auto", choices=("auto", "egl", "tiny"))
-    ap.add_argument("--world-frame", default="tabletop", choices=("tabletop", "reference"))
+    ap.add_argument("--world-frame", default="tabletop", choices=WORLD_FRAME_SOURCES)
     ap.add_argument("--reference-pose", default="", help="x,y,yaw of the reference marker (override tabletop.yaml)")
     ap.add_argument("--visible", type=float, default=0.98, help="unoccluded fraction for a marker to count visible")
     ap.add_argument("--seed", type=int, default=0)

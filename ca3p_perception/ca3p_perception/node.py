@@ -10,8 +10,8 @@ QoS (best effort, KEEP_LAST ``qos_depth``); publishes
   rejected and unknown ids, world-frame state, time per frame);
 - ``perception/debug_image`` (``rgb8``): the image with detected markers and body axes drawn.
 
-Run: ``ros2 run ca3p_perception perception_node --ros-args -p scene:=paper_scene0`` (or
-``ca3p-perception-node``). Parameters are declared with descriptions (see ``config/perception.yaml``).
+Run: ``ros2 run ca3p_perception perception_node --ros-args -p scene_file:=paper_scene0`` (or
+``ca3p-perception-node``). Parameters: ``perception_node --help`` (:mod:`ca3p_perception.parameters`).
 """
 
 from __future__ import annotations
@@ -23,12 +23,12 @@ import cv2
 from ca3p_msgs_py.codecs.diagnostics import ERROR, OK, WARN, diagnostic_array, make_status
 from ca3p_msgs_py.codecs.scene_markers import scene_to_markers
 from ca3p_msgs_py.codecs.time import time_to_ns
+from ca3p_msgs_py.ros.parameters import declare_table
 from ca3p_msgs_py.ros.qos import RELIABLE_QOS
 from ca3p_msgs_py.ros.spin import run_node
 from ca3p_msgs_py.scene_io import load_scene
 from ca3p_msgs_py.tabletop import load_tabletop
 from diagnostic_msgs.msg import DiagnosticArray
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
@@ -38,60 +38,20 @@ from ca3p_msgs_py import names
 
 from .debug_image import annotate
 from .image_conv import ImageError, camera_from_info, image_to_rgb, rgb_to_image_fields
-from .pipeline import FrameResult, PerceptionConfig, ScenePerception
-from .tracking import FilterConfig
-from .world_frame import WorldFrameConfig
+from .parameters import NODE_NAME, NODE_ONLY, TABLE, core_config
+from .pipeline import FrameResult, ScenePerception
 
 STATUS_NAME = "ca3p_perception: markers"
 
-PARAMS = {
-    "scene": ("ur5_tabletop", "scene file or shipped scene name (marker id -> body, heights, shapes)"),
-    "tabletop_file": ("", "tabletop.yaml path ('' = the shipped one): dictionary, marker sizes, camera pose"),
-    "image_topic": (names.CAMERA_IMAGE, "sensor_msgs/Image topic (rgb8, bgr8, mono8, ...)"),
-    "camera_info_topic": (names.CAMERA_INFO, "sensor_msgs/CameraInfo topic"),
-    "scene_topic": (names.SCENE_STATE, "visualization_msgs/MarkerArray scene-state output"),
-    "debug_image_topic": (names.PERCEPTION_DEBUG_IMAGE, "annotated debug image output"),
-    "publish_debug_image": (True, "publish the annotated debug image"),
-    "qos_depth": (1, "KEEP_LAST depth of the image and CameraInfo subscriptions"),
-    "qos_reliable": (False, "subscribe reliable instead of best effort (sensor-data QoS)"),
-    "body_marker_size": (-1.0, "body marker side (m); <= 0: from tabletop.yaml"),
-    "reference_id": (-1, "reference marker id; < 0: from tabletop.yaml"),
-    "reference_size": (-1.0, "reference marker side (m); <= 0: from tabletop.yaml"),
-    "marker_thickness": (0.0005, "marker height above the body's top face (m); the sim lifts markers 0.5 mm"),
-    "world_frame_source": ("tabletop", "'reference' (camera pose from the reference marker, no extrinsic "
-                                       "calibration) or 'tabletop' (camera pose from tabletop.yaml)"),
-    "max_reprojection_px": (1.5, "reject a body marker whose fitted square reprojects worse (px RMS)"),
-    "side_tolerance": (0.12, "reject a body marker whose measured side is off by more than this fraction"),
-    "filter_enabled": (True, "alpha-beta filter on the body poses (False: raw measurements)"),
-    "filter_alpha": (0.85, "alpha-beta filter position gain"),
-    "filter_beta": (0.5, "alpha-beta filter rate gain"),
-    "max_speed": (0.3, "fastest plausible body speed (m/s); faster jumps are rejected"),
-}
-
-
 class PerceptionNode(Node):
     def __init__(self):
-        super().__init__("ca3p_perception")
-        for key, (default, desc) in PARAMS.items():
-            self.declare_parameter(key, default, ParameterDescriptor(description=desc))
-        p = {k: self.get_parameter(k).value for k in PARAMS}
+        super().__init__(NODE_NAME)
+        p = declare_table(self, TABLE, apply=self.on_parameters)
         self.p = p
-        tabletop = load_tabletop(p["tabletop_file"] or None)
-        self.scene = load_scene(p["scene"])
-        over = {}
-        if p["body_marker_size"] > 0:
-            over["body_marker_size"] = float(p["body_marker_size"])
-        if p["reference_id"] >= 0:
-            over["reference_id"] = int(p["reference_id"])
-        if p["reference_size"] > 0:
-            over["reference_size"] = float(p["reference_size"])
-        cfg = PerceptionConfig.from_tabletop(
-            tabletop, marker_thickness=float(p["marker_thickness"]),
-            max_reprojection_px=float(p["max_reprojection_px"]), side_tolerance=float(p["side_tolerance"]),
-            world=WorldFrameConfig(source=str(p["world_frame_source"])),
-            filter=FilterConfig(alpha=float(p["filter_alpha"]), beta=float(p["filter_beta"]),
-                                max_speed=float(p["max_speed"]), enabled=bool(p["filter_enabled"])), **over)
-        self.core = ScenePerception(self.scene, cfg, tabletop)
+        self.tabletop = load_tabletop(p["tabletop_file"] or None)
+        self.scene = load_scene(p["scene_file"])
+        cfg = core_config(p, self.tabletop)
+        self.core = ScenePerception(self.scene, cfg, self.tabletop)
         qos = QoSProfile(depth=max(1, int(p["qos_depth"])), history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.RELIABLE if p["qos_reliable"] else ReliabilityPolicy.BEST_EFFORT)
         self.create_subscription(Image, p["image_topic"], self.on_image, qos)
@@ -103,6 +63,16 @@ class PerceptionNode(Node):
         self.info_size = (0, 0)
         self.frames = 0
         self.get_logger().info(f"perception for scene {self.scene.name!r}, world frame from {cfg.world.source}")
+
+    def on_parameters(self, changed: dict) -> None:
+        """Accepted changes (checked against ``TABLE``): the core is rebuilt with them, the intrinsics kept."""
+        self.p = {**self.p, **changed}
+        if set(changed) - set(NODE_ONLY):
+            intrinsics = (self.core.K, self.core.D) if self.core.K is not None else None
+            self.core = ScenePerception(self.scene, core_config(self.p, self.tabletop), self.tabletop)
+            if intrinsics is not None:
+                self.core.set_intrinsics(*intrinsics)
+        self.get_logger().info(f"parameters changed: {changed}")
 
     def on_info(self, msg: CameraInfo) -> None:
         try:
@@ -170,7 +140,8 @@ class PerceptionNode(Node):
 
 def main(argv=None) -> int:
     """Entry point of ``perception_node``."""
-    return run_node(PerceptionNode, argv, doc=__doc__, usage="perception_node [--ros-args -p scene:=NAME ...]")
+    return run_node(PerceptionNode, argv, doc=__doc__, params=TABLE,
+                    usage="perception_node [--ros-args -p scene_file:=NAME ...]")
 
 
 if __name__ == "__main__":

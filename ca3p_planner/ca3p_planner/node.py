@@ -21,13 +21,13 @@ from ca3p_msgs_py.codecs.plan_msgs import plan_to_path, plan_to_trajectory
 from ca3p_msgs_py.codecs.plan_request import parse_plan_request
 from ca3p_msgs_py.codecs.scene_markers import markers_to_scene
 from ca3p_msgs_py.errors import PlanCode, PlanningError
+from ca3p_msgs_py.ros.parameters import declare_table
 from ca3p_msgs_py.ros.qos import LATCHED_QOS, SERVICE_QOS, STATUS_QOS, qos_for
 from ca3p_msgs_py.ros.spin import run_node
-from ca3p_msgs_py.scene_io import DEFAULT_SCENE, load_scene
+from ca3p_msgs_py.scene_io import load_scene
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Path
 from nav_msgs.srv import GetPlan
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory
@@ -35,98 +35,38 @@ from visualization_msgs.msg import MarkerArray
 
 from ca3p_msgs_py import names
 
-from .problem import PLANNERS
-from .service import PlanningService, ServiceSettings
+from .parameters import NODE_NAME, TABLE, settings_changes, settings_from
+from .service import PlanningService
 
 READY_LOG = "planner_node ready"
-
-
-def _float(lo: float, hi: float, text: str) -> ParameterDescriptor:
-    return ParameterDescriptor(description=text, floating_point_range=[FloatingPointRange(from_value=lo, to_value=hi)])
-
-
-def _int(lo: int, hi: int, text: str) -> ParameterDescriptor:
-    return ParameterDescriptor(description=text, integer_range=[IntegerRange(from_value=lo, to_value=hi, step=1)])
 
 
 class PlannerNode(Node):
     """Serves ``/plan``; see the module docstring."""
 
     def __init__(self):
-        super().__init__("ca3p_planner")
-        p = self.declare_parameter
-        p("scene_file", DEFAULT_SCENE, ParameterDescriptor(
-            description="scene geometry: a shipped scene name (paper_scene0..4, ur5_tabletop) or a ca3p-scene/1 path"))
-        p("planner", "ca3p", ParameterDescriptor(description=f"planner variant: {', '.join(PLANNERS)}"))
-        p("time_limit", 50.0, _float(0.1, 3600.0, "planning time limit, wall-clock seconds"))
-        p("max_nodes", 1500, _int(10, 1_000_000, "tree node cap per plan"))
-        p("switch_penalty", ServiceSettings.switch_penalty,
-          _float(0.0, 1.0, "CA3P: a face switch must bring the nearest reachable point this much closer to the "
-                           "sample than staying, m (the paper: 0)"))
-        p("switch_in_contact", ServiceSettings.switch_in_contact, ParameterDescriptor(
-            description="CA3P: the pusher may switch faces while the target touches an obstacle, where the rod fits "
-                        "(false: the authors' rule)"))
-        p("seed", -1, _int(-1, 2**31 - 1, "random seed of the planner (request k uses seed + k - 1); "
-                                          "-1 = a fresh seed per request"))
-        p("position_tolerance", 0.0, _float(0.0, 1.0, "default goal position tolerance, m (0 = the scene's); "
-                                                       "a request's tolerance > 0 overrides it"))
-        p("angle_tolerance", 0.0, _float(0.0, 3.14, "goal angle tolerance, rad (0 = the scene's)"))
-        p("use_file_poses", True, ParameterDescriptor(
-            description="until the first scene message, plan with the scene file's poses"))
-        p("target_stale_s", 1.0, _float(0.0, 3600.0, "the target's last measurement may be at most this old, s"))
-        p("obstacle_stale_s", 60.0, _float(0.0, 1e6, "an obstacle's last measurement may be at most this old, s"))
-        p("start_workspace_tolerance", 0.05, _float(0.0, 0.1, "a start footprint at most this far out of the "
-                                                            "workspace is planned in a workspace grown to hold "
-                                                            "it and the rod behind it (0 = refused), m"))
-        p("scene_topic", names.SCENE_STATE, ParameterDescriptor(description="scene-state MarkerArray topic"))
-        g = self.get_parameter
-        self.template = load_scene(g("scene_file").value)
-        seed = int(g("seed").value)
-        settings = ServiceSettings(
-            planner=str(g("planner").value), time_limit_s=float(g("time_limit").value),
-            max_nodes=int(g("max_nodes").value), seed=None if seed < 0 else seed,
-            switch_penalty=float(g("switch_penalty").value), switch_in_contact=bool(g("switch_in_contact").value),
-            position_tolerance=float(g("position_tolerance").value), angle_tolerance=float(g("angle_tolerance").value),
-            use_file_poses=bool(g("use_file_poses").value), target_stale_s=float(g("target_stale_s").value),
-            obstacle_stale_s=float(g("obstacle_stale_s").value),
-            start_workspace_tolerance=float(g("start_workspace_tolerance").value))
+        super().__init__(NODE_NAME)
+        values = declare_table(self, TABLE, apply=self.on_parameters)
+        self.template = load_scene(values["scene_file"])
+        settings = settings_from(values)
         self.service = PlanningService(self.template, settings)
-        self.add_on_set_parameters_callback(self.on_set_parameters)
         self.service.warm_up()
         self._last_plan_id = 0
         self.path_pub = self.create_publisher(Path, names.PLAN_PATH, LATCHED_QOS)
         self.control_pub = self.create_publisher(JointTrajectory, names.PLAN_CONTROL, LATCHED_QOS)
         self.markers_pub = self.create_publisher(MarkerArray, names.PLAN_MARKERS, LATCHED_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, STATUS_QOS)
-        self.create_subscription(MarkerArray, g("scene_topic").value, self.on_scene, qos_for(names.SCENE_STATE),
+        self.create_subscription(MarkerArray, values["scene_topic"], self.on_scene, qos_for(names.SCENE_STATE),
                                  callback_group=MutuallyExclusiveCallbackGroup())
         self.create_service(GetPlan, names.PLAN_SERVICE, self.on_plan, qos_profile=SERVICE_QOS,
                             callback_group=ReentrantCallbackGroup())
         self.get_logger().info(f"{READY_LOG}: scene {self.template.name}, planner {settings.planner}, "
                                f"time limit {settings.time_limit_s} s")
 
-    _SETTINGS = {"planner": "planner", "time_limit": "time_limit_s", "max_nodes": "max_nodes", "seed": "seed",
-                 "switch_penalty": "switch_penalty", "switch_in_contact": "switch_in_contact",
-                 "position_tolerance": "position_tolerance", "angle_tolerance": "angle_tolerance",
-                 "use_file_poses": "use_file_poses", "target_stale_s": "target_stale_s",
-                 "obstacle_stale_s": "obstacle_stale_s", "start_workspace_tolerance": "start_workspace_tolerance"}
-
-    def on_set_parameters(self, params) -> SetParametersResult:
-        """Planner settings change at run time (the next request uses them); the scene file does not."""
-        changes = {}
-        for prm in params:
-            if prm.name in ("scene_file", "scene_topic"):
-                return SetParametersResult(successful=False, reason=f"{prm.name} is read at start-up only")
-            if prm.name in self._SETTINGS:
-                value = prm.value
-                if prm.name == "seed":
-                    value = None if int(value) < 0 else int(value)
-                changes[self._SETTINGS[prm.name]] = value
-        try:
-            self.service.with_settings(**changes)
-        except (TypeError, ValueError) as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
+    def on_parameters(self, changed: dict) -> None:
+        """Accepted changes (checked against ``TABLE``): the next request plans with them."""
+        self.service.with_settings(**settings_changes(changed))
+        self.get_logger().info(f"parameters changed: {changed}")
 
     def now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
@@ -191,7 +131,7 @@ def _scalars(stats: dict | None) -> dict:
 
 
 def main(argv=None) -> int:
-    return run_node(PlannerNode, argv, threads=3, doc=__doc__,
+    return run_node(PlannerNode, argv, threads=3, doc=__doc__, params=TABLE,
                     usage="planner_node [--ros-args -p scene_file:=NAME -p planner:=ca3p|ca3p-s|rrtc ...]")
 
 

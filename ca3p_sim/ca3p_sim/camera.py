@@ -13,6 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: the renderers a world may use: 'egl' (pybullet's eglRenderer plugin, Mesa software rendering), 'tiny'
+#: (pybullet's CPU TinyRenderer), 'auto' (egl where it loads, else tiny)
+RENDERERS = ("auto", "egl", "tiny")
+
 #: optical frame (x right, y down, z forward) -> OpenGL eye frame (x right, y up, z backward)
 _GL_FROM_OPTICAL = np.diag([1.0, -1.0, -1.0, 1.0])
 

@@ -17,18 +17,19 @@ import array
 import sys
 import threading
 import time
+from dataclasses import replace
 
 import numpy as np
 import rclpy
 from ca3p_msgs_py.codecs.plan_request import velocity_from_twist
 from ca3p_msgs_py.codecs.scene_markers import scene_to_markers
 from ca3p_msgs_py.codecs.time import ns_to_time
+from ca3p_msgs_py.ros.parameters import declare_table
 from ca3p_msgs_py.ros.qos import qos_for
 from ca3p_msgs_py.ros.spin import run_node
-from ca3p_msgs_py.scene_io import DEFAULT_SCENE, load_scene
+from ca3p_msgs_py.scene_io import load_scene
 from ca3p_msgs_py.tabletop import load_tabletop
 from geometry_msgs.msg import Point, PoseStamped, TwistStamped
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
@@ -38,43 +39,34 @@ from visualization_msgs.msg import Marker, MarkerArray
 from ca3p_msgs_py import names
 
 from . import frames, ur5
-from .world import SimWorld
-
-PARAMETERS = {  # name: (default, description)
-    "scene": (DEFAULT_SCENE, "ca3p-scene/1 file path or shipped scene name"),
-    "tabletop": ("", "tabletop.yaml path ('' = the one shipped with ca3p_msgs_py)"),
-    "physics_rate": (240.0, "physics steps per second of sim time (Hz)"),
-    "camera_rate": (15.0, "camera images per second of sim time (Hz); 0 = no camera"),
-    "camera_width": (640, "image width (px); K scales with it"),
-    "camera_height": (480, "image height (px); K scales with it"),
-    "renderer": ("auto", "'egl' (EGL plugin, Mesa software rendering), 'tiny' (CPU) or 'auto'"),
-    "real_time_factor": (1.0, "sim seconds per wall second; 0 = as fast as possible"),
-    "lockstep": (False, "advance only as far as the pusher commands allow (deterministic tests)"),
-    "lockstep_period": (0.04, "sim time (s) each received command allows in lockstep"),
-    "lockstep_wait": (2.0, "wall seconds without a command after which lockstep advances anyway; 0 = never"),
-    "command_timeout": (0.2, "sim seconds without a pusher command before the arm is stopped"),
-    "clock_rate": (100.0, "/clock messages per sim second (Hz, at most 100)"),
-    "state_rate": (50.0, "rod tip pose, joint states and ground truth per sim second (Hz)"),
-    "markers_rate": (10.0, "arm and rod markers per sim second (Hz)"),
-    "seed": (0, "random seed of the simulation"),
-}
+from .parameters import MAX_CLOCK_RATE, NODE_NAME, TABLE, SimLoopConfig, loop_config
 
 
 def _ns(t: float) -> int:
     return int(round(t * 1e9))
 
 
+#: publisher key -> the SimLoopConfig rate that paces it
+_PERIODS = {"clock": "clock_rate", "camera": "camera_rate", "state": "state_rate", "markers": "markers_rate"}
+
+
+def _periods(cfg: SimLoopConfig) -> dict[str, float | None]:
+    """Sim s between messages of each kind (None: not published); /clock at most MAX_CLOCK_RATE."""
+    out = {k: (1.0 / getattr(cfg, r) if getattr(cfg, r) > 0 else None) for k, r in _PERIODS.items()}
+    if out["clock"] is not None:
+        out["clock"] = max(out["clock"], 1.0 / MAX_CLOCK_RATE)
+    return out
+
+
 class SimNode(Node):
     """The simulation node (see the module doc)."""
 
     def __init__(self, **kwargs):
-        super().__init__("ca3p_sim", **kwargs)
-        for name, (default, text) in PARAMETERS.items():
-            self.declare_parameter(name, default, ParameterDescriptor(description=text))
-        p = {name: self.get_parameter(name).value for name in PARAMETERS}
-        self.p = p
-        self._scene = load_scene(p["scene"])
-        self._tabletop = load_tabletop(p["tabletop"] or None)
+        super().__init__(NODE_NAME, **kwargs)
+        values = declare_table(self, TABLE, apply=self.on_parameters)
+        self.cfg = p = loop_config(values)  # replaced whole on a change: the loop thread reads one at a time
+        self._scene = load_scene(values["scene_file"])
+        self._tabletop = load_tabletop(values["tabletop_file"] or None)
         # the loop thread builds, steps, renders and closes the world: the EGL context lives in it
         self._ready = threading.Event()
         self._build_error: BaseException | None = None
@@ -86,9 +78,9 @@ class SimNode(Node):
         if self._build_error is not None:
             raise self._build_error
         scene = self._scene
-        self.get_logger().info(f"scene {scene.name!r}, renderer {self.world.renderer}, physics {p['physics_rate']} Hz, "
-                               f"camera {p['camera_rate']} Hz {p['camera_width']}x{p['camera_height']}, real-time "
-                               f"factor {p['real_time_factor']}, lockstep {p['lockstep']}")
+        self.get_logger().info(f"scene {scene.name!r}, renderer {self.world.renderer}, physics {p.physics_rate} Hz, "
+                               f"camera {p.camera_rate} Hz {p.camera_width}x{p.camera_height}, real-time "
+                               f"factor {p.real_time_factor}, lockstep {p.lockstep}")
         pub = self.create_publisher
         self.pub_clock = pub(Clock, names.CLOCK, qos_for(names.CLOCK))
         self.pub_image = pub(Image, names.CAMERA_IMAGE, qos_for(names.CAMERA_IMAGE))
@@ -111,6 +103,11 @@ class SimNode(Node):
         self._go.set()
 
     # ------------------------------------------------------------------ callbacks
+    def on_parameters(self, changed: dict) -> None:
+        """Accepted changes (checked against ``TABLE``): the loop uses them from its next step."""
+        self.cfg = replace(self.cfg, **changed)
+        self.get_logger().info(f"parameters changed: {changed}")
+
     def _on_command(self, msg) -> None:
         try:
             v, _ = velocity_from_twist(msg)
@@ -121,7 +118,7 @@ class SimNode(Node):
             self._pending_v = v
             self._n_commands += 1
             self._last_cmd_wall = time.monotonic()
-            self._allowed = max(self._allowed, self.world.time) + float(self.p["lockstep_period"])
+            self._allowed = max(self._allowed, self.world.time) + self.cfg.lockstep_period
 
     def _on_reset(self, request, response):
         done = threading.Event()
@@ -133,11 +130,12 @@ class SimNode(Node):
 
     # ------------------------------------------------------------------ loop
     def _loop(self) -> None:
-        p = self.p
+        p = self.cfg
         try:
-            self.world = SimWorld(self._scene, self._tabletop, renderer=p["renderer"],
-                                  physics_hz=float(p["physics_rate"]), seed=int(p["seed"]),
-                                  width=int(p["camera_width"]), height=int(p["camera_height"]))
+            from .world import SimWorld  # here, not at the top: pybullet prints a banner on import (not for --help)
+
+            self.world = SimWorld(self._scene, self._tabletop, renderer=p.renderer, physics_hz=p.physics_rate,
+                                  seed=p.seed, width=p.camera_width, height=p.camera_height)
         except Exception as exc:  # noqa: BLE001 - handed to the constructor, which raises it
             self._build_error = exc
             self._ready.set()
@@ -158,17 +156,16 @@ class SimNode(Node):
             self.world.close()
 
     def _run(self) -> None:
-        w, p = self.world, self.p
-        rtf = float(p["real_time_factor"])
-        periods = {k: (1.0 / float(p[r]) if float(p[r]) > 0 else None) for k, r in
-                   (("clock", "clock_rate"), ("camera", "camera_rate"), ("state", "state_rate"),
-                    ("markers", "markers_rate"))}
-        if periods["clock"] is not None:
-            periods["clock"] = max(periods["clock"], 0.01)  # at most 100 Hz
-        due = {k: 0.0 for k in periods}
+        w = self.world
+        p = None
+        due = {k: 0.0 for k in _PERIODS}
         last_cmd_sim = -1e9
-        wall0, sim0 = time.monotonic(), w.time
         while not self._stop.is_set() and rclpy.ok():
+            if p is not self.cfg:  # start, or the parameters changed: new rates and pacing from here on
+                p = self.cfg
+                periods = _periods(p)
+                rtf = p.real_time_factor
+                wall0, sim0 = time.monotonic(), w.time
             with self._lock:
                 v, self._pending_v = self._pending_v, None
                 resets, self._reset_events = self._reset_events, []
@@ -181,8 +178,8 @@ class SimNode(Node):
             if v is not None:
                 w.set_pusher_velocity(v)
                 last_cmd_sim = w.time
-            if p["lockstep"] and n_cmd > 0 and w.time + 0.5 * w.dt >= allowed:
-                wait = float(p["lockstep_wait"])
+            if p.lockstep and n_cmd > 0 and w.time + 0.5 * w.dt >= allowed:
+                wait = p.lockstep_wait
                 if wait <= 0 or idle < wait:
                     if self._last_clock < w.time and periods["clock"] is not None:
                         # let sim-time timers (the controller's) see the time lockstep waits at
@@ -196,7 +193,7 @@ class SimNode(Node):
                 if ahead > 0:
                     time.sleep(min(ahead, 0.05))
                     continue
-            if w.time - last_cmd_sim > float(p["command_timeout"]) and np.any(w.pusher_velocity != 0.0):
+            if w.time - last_cmd_sim > p.command_timeout and np.any(w.pusher_velocity != 0.0):
                 w.set_pusher_velocity((0.0, 0.0, 0.0))  # watchdog: commands stopped
             w.step()
             t = w.time
@@ -278,8 +275,8 @@ class SimNode(Node):
 
 def main(argv=None) -> int:
     """Entry point of ``sim_node``."""
-    return run_node(SimNode, argv, doc=__doc__, usage="sim_node [--ros-args -p scene:=NAME -p camera_rate:=10.0 ...]",
-                    on_exit=lambda node: node.close())
+    return run_node(SimNode, argv, doc=__doc__, params=TABLE, on_exit=lambda node: node.close(),
+                    usage="sim_node [--ros-args -p scene_file:=NAME -p camera_rate:=10.0 ...]")
 
 
 if __name__ == "__main__":

@@ -32,7 +32,7 @@ from ca3p_msgs_py.tabletop import Tabletop, load_tabletop
 from pybullet_utils import bullet_client
 
 from . import bodies, markers, motion, reach, ur5
-from .camera import CameraModel
+from .camera import RENDERERS, CameraModel
 
 _COLOURS = {"target": [0.85, 0.25, 0.2, 1.0], "movable": [0.25, 0.6, 0.3, 1.0], "fixed": [0.45, 0.45, 0.5, 1.0]}
 MARKER_LIFT = 0.0005  # m: marker quads float this far above the top face
@@ -56,8 +56,8 @@ class SimWorld:
 
     def __init__(self, scene, tabletop: Tabletop | None = None, *, renderer: str = "auto", physics_hz: float = 240,
                  seed: int = 0, width: int | None = None, height: int | None = None):
-        if renderer not in ("auto", "egl", "tiny"):
-            raise ValueError(f"renderer must be 'auto', 'egl' or 'tiny', got {renderer!r}")
+        if renderer not in RENDERERS:
+            raise ValueError(f"renderer must be one of {', '.join(RENDERERS)}, got {renderer!r}")
         if not (math.isfinite(physics_hz) and physics_hz >= 60):
             raise ValueError(f"physics_hz must be at least 60 Hz, got {physics_hz}")
         self.scene = scene

@@ -162,7 +162,7 @@ def test_controller_node_plans_executes_pauses_stops_and_ignores_foreign_plans(p
     scene = load_scene(SCENE)
     truth = f"scene_topic:={names.SCENE_GROUND_TRUTH}"
     sim = processes.start("ca3p-sim-node", name="sim", ros_args=[
-        "-p", f"scene:={SCENE}", "-p", "renderer:=tiny", "-p", "camera_rate:=0.0", "-p", "markers_rate:=0.0",
+        "-p", f"scene_file:={SCENE}", "-p", "renderer:=tiny", "-p", "camera_rate:=0.0", "-p", "markers_rate:=0.0",
         "-p", "real_time_factor:=1.0", "-p", "lockstep:=true", "-p", "lockstep_period:=0.04",
         "-p", f"lockstep_wait:={LOCKSTEP_WAIT}"])
     planner = processes.start("ca3p-planner-node", name="planner", ros_args=[
@@ -252,26 +252,29 @@ def test_controller_node_plans_executes_pauses_stops_and_ignores_foreign_plans(p
         probe.close()
 
 
-def test_the_shipped_params_file_lists_every_parameter_with_its_default():
-    """config/controller.yaml holds exactly the node's parameters, each at the node's default."""
-    import yaml
+def test_the_node_declares_its_table_each_parameter_at_the_table_default():
+    """The node declares exactly ca3p_controller.parameters.TABLE (config/controller.yaml holds only overrides:
+    tests/integration/test_node_parameters.py), each at its default, the range in its descriptor."""
     from ca3p_controller.node import ControllerNode
+    from ca3p_controller.parameters import TABLE
 
-    path = Path(__file__).resolve().parents[2] / "ca3p_controller" / "config" / "controller.yaml"
-    shipped = yaml.safe_load(path.read_text())["ca3p_controller"]["ros__parameters"]
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
         node = ControllerNode(context=context)
-        # rclpy's own read-only start-up switch is not the node's (use_sim_time is listed: it is set per launch)
+        # rclpy's own parameters are not the node's (use_sim_time is set per launch)
         declared = {name: prm.value for name, prm in node._parameters.items()
-                    if name != "start_type_description_service"}
+                    if name not in ("start_type_description_service", "use_sim_time")}
+        replans = node.describe_parameter("max_replans")
+        scene = node.describe_parameter("scene_file")
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
-    assert set(shipped) == set(declared), (set(shipped) ^ set(declared))
+    assert declared == TABLE.defaults()
     for name, value in declared.items():
-        assert shipped[name] == value and type(shipped[name]) is type(value), (name, shipped[name], value)
+        assert type(TABLE[name].default) is type(value), name
+    assert (replans.integer_range[0].from_value, replans.integer_range[0].to_value) == (0, 100)
+    assert scene.read_only and not replans.read_only
 
 
 def test_the_node_refuses_goals_it_cannot_reach_with_a_clear_reason():

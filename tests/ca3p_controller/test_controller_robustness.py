@@ -35,7 +35,7 @@ pytestmark = pytest.mark.ros
 SCENE = "paper_scene4"
 STATUS = "ca3p_controller: execution"
 PARAMS = Path(__file__).resolve().parents[2] / "ca3p_controller" / "config" / "controller.yaml"
-SIM_ARGS = ["-p", f"scene:={SCENE}", "-p", "renderer:=tiny", "-p", "camera_rate:=0.0", "-p", "markers_rate:=0.0",
+SIM_ARGS = ["-p", f"scene_file:={SCENE}", "-p", "renderer:=tiny", "-p", "camera_rate:=0.0", "-p", "markers_rate:=0.0",
             "-p", "real_time_factor:=1.0", "-p", "lockstep:=true", "-p", "lockstep_period:=0.04",
             "-p", "lockstep_wait:=0.1"]
 TRUTH = f"scene_topic:={names.SCENE_GROUND_TRUTH}"

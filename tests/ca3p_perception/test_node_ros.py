@@ -30,10 +30,10 @@ def test_perceived_scene_matches_sim_ground_truth(tmp_path):
 
     scene = load_scene("paper_scene3")  # boxes and polygons, movable and fixed
     sim = start_node("ca3p-sim-node", name="sim", log_dir=tmp_path, ros_args=[
-        "-p", "scene:=paper_scene3", "-p", "real_time_factor:=0.5", "-p", "camera_rate:=10.0",
+        "-p", "scene_file:=paper_scene3", "-p", "real_time_factor:=0.5", "-p", "camera_rate:=10.0",
         "-p", "renderer:=tiny"])  # egl: the sim node publishes nothing here (reported)
     per = start_node("ca3p-perception-node", name="perception", log_dir=tmp_path, ros_args=[
-        "-p", "scene:=paper_scene3", "-p", "world_frame_source:=tabletop"])
+        "-p", "scene_file:=paper_scene3", "-p", "world_frame_source:=tabletop"])
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
@@ -116,7 +116,7 @@ def test_node_reports_and_skips_bad_camera_info_corrupt_images_and_keeps_running
     from ca3p_msgs_py import names
 
     per = start_node("ca3p-perception-node", name="perception", log_dir=tmp_path,
-                     ros_args=["-p", "scene:=paper_scene0", "-p", "qos_reliable:=false"])
+                     ros_args=["-p", "scene_file:=paper_scene0", "-p", "qos_reliable:=false"])
     context = rclpy.Context()
     rclpy.init(context=context)
     try:

@@ -29,7 +29,7 @@ def test_sim_node_clock_camera_command_and_watchdog(tmp_path):
 
     from ca3p_msgs_py import names
 
-    args = ["-p", "scene:=paper_scene0", "-p", "real_time_factor:=0.0", "-p", "lockstep:=true",
+    args = ["-p", "scene_file:=paper_scene0", "-p", "real_time_factor:=0.0", "-p", "lockstep:=true",
             "-p", f"lockstep_period:={PERIOD}", "-p", "lockstep_wait:=0.5", "-p", f"camera_rate:={CAMERA_RATE}",
             "-p", "camera_width:=160", "-p", "camera_height:=120", "-p", "renderer:=auto",
             "-p", "command_timeout:=0.2"]
