@@ -3,7 +3,8 @@
 :func:`parse_command_line` merges ``config/bringup.yaml`` (the defaults) with the command line into a
 :class:`BringupConfig`; :func:`node_launch` gives the argv (console script, else ``python -m``) and
 the ``--ros-args`` of one node: its package's parameter file (``--params-file``), then the bringup's
-own settings (scene, seed, ``use_sim_time``, the sim's rate options), then ``--param`` overrides.
+own settings (``scene_file`` on every node of the set, seed, ``use_sim_time``, the sim's rate options),
+then ``--param`` overrides.
 A bad option, scene or override raises :class:`BringupError` (exit code 2).
 """
 
@@ -18,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
+from ca3p_msgs_py.parameters import SCENE_FILE
 from ca3p_msgs_py.process import resolve_executable
 
 NODE_KEYS = ("sim", "perception", "planner", "controller")
@@ -66,7 +68,6 @@ class NodeSpec:
     module: str
     node_name: str
     params_file: str = ""
-    scene_param: str = ""
     seed_param: str = ""
     sim_time: bool = False
     publishes: list[str] = field(default_factory=list)
@@ -79,8 +80,8 @@ class NodeSpec:
         try:
             return cls(key=key, package=str(d["package"]), executable=str(d.get("executable") or ""),
                        module=str(d.get("module") or ""), node_name=str(d["node_name"]),
-                       params_file=str(d.get("params_file") or ""), scene_param=str(d.get("scene_param") or ""),
-                       seed_param=str(d.get("seed_param") or ""), sim_time=bool(d.get("sim_time", False)),
+                       params_file=str(d.get("params_file") or ""), seed_param=str(d.get("seed_param") or ""),
+                       sim_time=bool(d.get("sim_time", False)),
                        publishes=list(ready.get("publishes") or []), subscribes=list(ready.get("subscribes") or []),
                        services=list(ready.get("services") or []))
         except KeyError as exc:
@@ -272,8 +273,8 @@ def node_launch(cfg: BringupConfig, key: str) -> NodeLaunch:
         else:
             notes.append(f"no parameter file {spec.package}/config/{spec.params_file}: the node's defaults")
     settings: list[tuple[str, object]] = []
-    if spec.scene_param:
-        settings.append((spec.scene_param, cfg.scene))
+    if key in NODE_KEYS:  # every node of the set takes its scene by one name (the recorder none)
+        settings.append((SCENE_FILE, cfg.scene))
     if spec.seed_param and cfg.seed is not None:
         settings.append((spec.seed_param, int(cfg.seed)))
     if spec.sim_time and "sim" in cfg.nodes:

@@ -24,7 +24,7 @@ gif:
 
 # How each node is started and when it counts as ready (ROS-idiomatic: its node name is in the graph and
 # its key interfaces exist). executable: console script; module: run with `python -m` when the script is
-# not installed. scene_param / seed_param: parameter names the bringup sets; sim_time: gets
+# not installed. Every node gets the scene as scene_file; seed_param: the seed parameter's name; sim_time: gets
 # use_sim_time:=true when the sim is started. Besides the graph checks, the sim is ready once a /clock
 # message has arrived and perception once a scene/state message holding the target has (data flows).
 node_specs:
@@ -34,7 +34,6 @@ node_specs:
     module: ca3p_sim.node
     node_name: ca3p_sim
     params_file: sim.yaml
-    scene_param: scene
     seed_param: seed
     sim_time: false
     ready: {publishes: [/clock, camera/image_raw, sim/scene/ground_truth]}
@@ -44,7 +43,6 @@ node_specs:
     module: ca3p_perception.node
     node_name: ca3p_perception
     params_file: perception.yaml
-    scene_param: scene
     seed_param: ""
     sim_time: true
     ready: {publishes: [scene/state]}
@@ -54,7 +52,6 @@ node_specs:
     module: ca3p_planner.node
     node_name: ca3p_planner
     params_file: planner.yaml
-    scene_param: scene_file
     seed_param: seed
     sim_time: true
     ready: {services: [plan]}
@@ -64,7 +61,6 @@ node_specs:
     module: ca3p_controller.node
     node_name: ca3p_controller
     params_file: controller.yaml
-    scene_param: scene_file
     seed_param: ""
     sim_time: true
     ready: {subscribes: [goal_pose]}
@@ -74,7 +70,6 @@ node_specs:
     module: ca3p_bringup.record_node
     node_name: ca3p_recorder
     params_file: ""
-    scene_param: ""
     seed_param: ""
     sim_time: false
     ready: {}

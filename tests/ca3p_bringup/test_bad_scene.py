@@ -49,7 +49,7 @@ def test_a_node_given_a_bad_scene_file_exits_2_naming_file_and_field(tmp_path, k
     bad = _bad_scene(tmp_path, height)
     cfg = bc.parse_command_line(["--scene", str(bad), "--headless", "--out", str(tmp_path / "o")])
     launch = bc.node_launch(cfg, key)
-    assert f"{cfg.specs[key].scene_param}:={bad}" in launch.ros_args
+    assert f"scene_file:={bad}" in launch.ros_args
     with ProcessGroup(log_dir=tmp_path) as group:
         proc = group.start(launch.argv, name=key, ros_args=launch.ros_args)
         code = proc.wait(90)

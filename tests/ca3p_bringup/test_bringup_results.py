@@ -119,7 +119,7 @@ def test_node_launch_parameters_and_overrides(tmp_path):
     args = sim.ros_args
     assert args[:2] == ["--params-file", str(sim.params_file)] and sim.params_file.name == "sim.yaml"
     p = [args[i + 1] for i, a in enumerate(args) if a == "-p"]
-    assert p == ["scene:=ur5_tabletop", "seed:=7", "real_time_factor:=2.0", "camera_rate:=0.0", "lockstep:=true",
+    assert p == ["scene_file:=ur5_tabletop", "seed:=7", "real_time_factor:=2.0", "camera_rate:=0.0", "lockstep:=true",
                  "real_time_factor:=3.0"]  # overrides last: they win
     planner = bc.node_launch(cfg, "planner")
     pp = [planner.ros_args[i + 1] for i, a in enumerate(planner.ros_args) if a == "-p"]
