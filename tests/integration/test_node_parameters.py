@@ -107,3 +107,14 @@ def test_node_help_lists_its_parameters_plainly_and_starts_no_ros(key, tmp_path)
     for markup in ("``", ":class:", ":mod:", ":func:", ":meth:", "pybullet build time"):
         assert markup not in out + r.stderr, markup
     assert list(log_dir.iterdir()) == [], "--help must not initialise ROS (rclpy.init writes a log here)"
+
+
+def test_docs_contract_lists_every_node_parameter_with_its_node():
+    doc = (ROOT / "docs" / "contract.md").read_text()
+    for module, _ in NODES.values():
+        table = module.TABLE
+        row = next((line for line in doc.splitlines() if line.startswith(f"| `{table.node}` (")), None)
+        assert row is not None, table.node
+        start_up, run_time = row.split(" | ")[1:3]
+        for p in table:
+            assert f"`{p.name}`" in (start_up if p.read_only else run_time), (table.node, p.name)

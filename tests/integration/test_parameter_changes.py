@@ -129,3 +129,12 @@ def test_planner_refuses_an_unknown_planner_and_a_negative_time_limit(processes)
         _applied(client, proc, planner="rrtc", seed=4)
     finally:
         client.close()
+
+
+def test_one_wildcard_parameter_file_sets_the_scene_of_every_node(processes, tmp_path):
+    shared = tmp_path / "all.yaml"
+    shared.write_text("/**:\n  ros__parameters:\n    scene_file: paper_scene2\n")
+    started = {exe: processes.start(exe, name=exe, ros_args=["--params-file", str(shared)])
+               for exe in ("ca3p-perception-node", "ca3p-controller-node", "ca3p-sim-node")}
+    for exe, proc in started.items():
+        assert proc.wait_for_output("paper_scene2", 60.0), (exe, proc.log_text()[-3000:])
