@@ -177,6 +177,13 @@ def test_lock_holders_are_read_from_proc_locks_without_locking(tmp_path):
     assert not lock_held(lock) and held_shared_memory(p.pid, shm_dir=tmp_path) == []
 
 
+def _segments_of(pid: int) -> set[str]:
+    """The Fast DDS segments (``fastrtps_<16 hex>``) whose lock files process ``pid`` holds: its own, whatever
+    other processes on the machine create meanwhile."""
+    names = {re.sub(r"_[es]l$", "", p.name) for p in held_shared_memory(pid)}
+    return {n for n in names if re.fullmatch(r"fastrtps_[0-9a-z]{16}", n)}
+
+
 def _segments() -> set[str]:
     return {n for n in os.listdir("/dev/shm") if re.fullmatch(r"fastrtps_[0-9a-z]{16}", n)}
 
@@ -185,16 +192,13 @@ def _segments() -> set[str]:
 def test_killed_node_leaves_shared_memory_that_is_cleaned_and_a_live_one_keeps_its_own(tmp_path):
     script = [PY, str(HERE / "_scene_pub.py"), "paper_scene0"]
     with ProcessGroup(log_dir=tmp_path) as group:
-        before = _segments()
         doomed = group.start(script, name="doomed")
         assert group.wait_for_log(doomed, "publishing"), group.logs()
-        time.sleep(0.5)
-        doomed_segments = _segments() - before
         survivor = group.start(script, name="survivor")
         assert group.wait_for_log(survivor, "publishing"), group.logs()
         time.sleep(0.5)
-        survivor_segments = _segments() - before - doomed_segments
-        assert doomed_segments and survivor_segments, f"no Fast DDS segments seen in /dev/shm\n{group.logs()}"
+        doomed_segments, survivor_segments = _segments_of(doomed.pid), _segments_of(survivor.pid)
+        assert doomed_segments and survivor_segments, f"no Fast DDS segments held\n{group.logs()}"
         os.killpg(doomed.pid, signal.SIGKILL)
         doomed.wait(10)
         assert doomed_segments <= _segments()  # SIGKILL leaves them behind
