@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from ca3p_msgs_py.scene import FIXED, Scene
+from ca3p_msgs_py.tolerances import BODY_OVERLAP, FIXED_OVERLAP, ROD_OVERLAP
 
 from . import collision as col
 from .contact_lcp import PUSHER, TARGET, BodyState, Contact, solve_contacts
@@ -29,10 +30,10 @@ from .mechanics import ROD_RADIUS, STEP_TIME, PushedBody
 
 #: A pair is in contact at the start of a step below this gap (m).
 TOUCH_GAP = 0.002
-#: Penetration tolerated against fixed bodies and by the rod (m): touching is allowed.
-FIXED_TOLERANCE = 1e-4
-#: Largest overlap tolerated between two bodies after a step (m).
-OVERLAP_TOLERANCE = 0.001
+#: Penetration tolerated into fixed bodies (any body) and by the rod (any obstacle), m: touching is allowed.
+FIXED_TOLERANCE, ROD_TOLERANCE = FIXED_OVERLAP, ROD_OVERLAP
+#: Largest overlap tolerated between two bodies that may both move, after a step (m).
+OVERLAP_TOLERANCE = BODY_OVERLAP
 #: An LCP whose residual stays above this is a failed step.
 LCP_TOLERANCE = 1e-8
 #: Rounds of contact discovery (new obstacle-obstacle contacts from the predicted motion).
@@ -175,7 +176,7 @@ class InteractionModel:
 
     def _rod_checks(self, rods, op) -> tuple[np.ndarray, np.ndarray]:
         """Per rod disc centre ``rods (D, 2)`` (world, m): inside the workspace (the whole disc), and overlapping
-        no obstacle at ``op`` by more than FIXED_TOLERANCE. Two booleans ``(D,)``."""
+        no obstacle at ``op`` by more than ROD_TOLERANCE. Two booleans ``(D,)``."""
         lo = np.array([self._xlim[0], self._ylim[0]]) + ROD_RADIUS
         hi = np.array([self._xlim[1], self._ylim[1]]) - ROD_RADIUS
         inside = np.all((rods >= lo - 1e-9) & (rods <= hi + 1e-9), axis=1)
@@ -183,7 +184,7 @@ class InteractionModel:
         if len(op):
             i, j = col.circle_pairs_near(rods, ROD_RADIUS, self._obstacle_centres(op), self._radii)
             if len(i):
-                bad = col.disc_polygon_distance(rods[i], ROD_RADIUS, self._polygons(op, j)) < -FIXED_TOLERANCE
+                bad = col.disc_polygon_distance(rods[i], ROD_RADIUS, self._polygons(op, j)) < -ROD_TOLERANCE
                 clear[i[bad]] = False
         return inside, clear
 
@@ -373,12 +374,15 @@ class InteractionModel:
         return self._outcome(reason is None, reason, target_pose, new_s, op, new_op, contacts, sol)
 
     def _overlap_problem(self, poses, moved) -> str | None:
+        """``'overlap'`` when a moved obstacle overlaps another obstacle by more than the pair's tolerance
+        (FIXED_TOLERANCE into a fixed one, OVERLAP_TOLERANCE into a movable one), else None."""
         for j in moved:
             centre = self.obstacles[j].centroid_pose(poses[j])[:2]
-            near = [k for k in self._near(centre, self._radii[j], poses) if k != j]
-            if near:
+            near = np.array([k for k in self._near(centre, self._radii[j], poses) if k != j], int)
+            if len(near):
                 depth = col.sat_depth(self._polygons(poses, [j]), self._polygons(poses, near))
-                if np.any(depth > OVERLAP_TOLERANCE):
+                limit = np.where(self.fixed[near], FIXED_TOLERANCE, OVERLAP_TOLERANCE)
+                if np.any(depth > limit):
                     return "overlap"
         return None
 

@@ -10,16 +10,17 @@ from __future__ import annotations
 
 import numpy as np
 from ca3p_msgs_py.scene import FIXED, Scene
+from ca3p_msgs_py.tolerances import BODY_OVERLAP, FIXED_OVERLAP, ROD_OVERLAP
 
 from .collision import circle_pairs_near, disc_polygon_distance, pad_polygons, sat_depth, transform_many
 from .mechanics import ROD_RADIUS, PushedBody
 
 #: Intermediate configurations checked per step (as the validator does).
 SWEEP_SAMPLES = 8
-#: Overlap tolerated between the target or the rod and a fixed obstacle, and between the rod and any (m).
-FIXED_TOLERANCE = 1e-4
-#: Overlap tolerated between two bodies (m).
-OVERLAP_TOLERANCE = 1e-3
+#: Overlap tolerated into a fixed obstacle (any body) and between the rod and any obstacle (m).
+FIXED_TOLERANCE, ROD_TOLERANCE = FIXED_OVERLAP, ROD_OVERLAP
+#: Overlap tolerated between two bodies that may both move (m).
+OVERLAP_TOLERANCE = BODY_OVERLAP
 
 
 class PathChecker:
@@ -48,9 +49,9 @@ class PathChecker:
                  samples: int = SWEEP_SAMPLES) -> bool:
         """The step's motion, interpolated at ``samples`` intermediate configurations (poses linearly,
         angles along the shorter arc, the contact offset from ``s0`` to ``s1``), keeps the target and the
-        rod in the workspace, the rod out of every obstacle and the target out of the fixed ones (1e-4 m),
-        and every pair of bodies within 1e-3 m of overlap (the pairs the step moves: two still bodies keep the
-        overlap they had at the start)."""
+        rod in the workspace, the rod out of every obstacle (ROD_TOLERANCE), every body out of the fixed ones
+        (FIXED_TOLERANCE) and every pair of bodies that may move within OVERLAP_TOLERANCE (the pairs the step
+        moves: two still bodies keep the overlap they had at the start)."""
         a = (np.arange(1, samples + 1) / (samples + 1))[:, None]
         p0, p1 = np.asarray(pose0, float), np.asarray(pose1, float)
         d = p1 - p0
@@ -77,13 +78,14 @@ class PathChecker:
         fixed = self.is_fixed[near]
         if np.any(depth[:, fixed] > FIXED_TOLERANCE) or np.any(depth[:, ~fixed] > OVERLAP_TOLERANCE):
             return False
-        if np.any(disc_polygon_distance(rods[:, None, :], ROD_RADIUS, opoly[:, near]) < -FIXED_TOLERANCE):
+        if np.any(disc_polygon_distance(rods[:, None, :], ROD_RADIUS, opoly[:, near]) < -ROD_TOLERANCE):
             return False
         i, j = self.pairs
         pair_moves = moved[i] | moved[j]  # two still obstacles keep the overlap they had at the start
         if pair_moves.any():
-            dd = sat_depth(opoly[:, i[pair_moves]], opoly[:, j[pair_moves]])
-            if np.any(dd > OVERLAP_TOLERANCE):
+            i, j = i[pair_moves], j[pair_moves]
+            limit = np.where(self.is_fixed[i] | self.is_fixed[j], FIXED_TOLERANCE, OVERLAP_TOLERANCE)
+            if np.any(sat_depth(opoly[:, i], opoly[:, j]) > limit):
                 return False
         return True
 
@@ -101,7 +103,7 @@ class PathChecker:
                & (rods[:, 1] >= self.y[0] + ROD_RADIUS) & (rods[:, 1] <= self.y[1] - ROD_RADIUS))
         if fixed and len(self.fixed):
             ok &= self._clear_of(poses, poly, rods, self.fixed, self.fixed_poses, self.fixed_radii,
-                                 max_depth=FIXED_TOLERANCE, min_rod_gap=-FIXED_TOLERANCE)
+                                 max_depth=FIXED_TOLERANCE, min_rod_gap=-ROD_TOLERANCE)
         return ok.reshape(shape)
 
     def clear_paths(self, poses, owner, faces, obstacle_poses=None, gap: float = 0.0) -> np.ndarray:

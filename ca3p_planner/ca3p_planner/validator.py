@@ -19,7 +19,8 @@ Violation kinds (stable strings; ``step`` is the index of the step whose input o
 - ``fixed_contact``: the target overlaps a fixed obstacle by > 1e-4 m, at a step or at one of 8
   intermediate poses (linear interpolation) between steps.
 - ``rod_collision``: the rod disc (r = 0.0075 m) overlaps an obstacle by > 1e-4 m (same sampling).
-- ``overlap``: two bodies (other than target-fixed and fixed-fixed) overlap by > 0.001 m.
+- ``overlap``: a movable obstacle overlaps a fixed one by > 1e-4 m, or two bodies that may both move (target
+  and movable obstacle, two movable obstacles) by > 3e-4 m (``ca3p_msgs_py.tolerances``; same sampling).
 - ``workspace``: the target footprint or the rod disc leaves the workspace.
 - ``bad_rod``: ``rod`` is more than 1e-6 m from contact point - r n of face/offset/pose.
 - ``obstacle_jump``: an obstacle's pose changes (> 1e-4 m or 1e-3 rad) between steps although it was

@@ -411,14 +411,14 @@ def test_swept_contact_closes_the_gap_then_pushes():
 
 def test_validator_imports_nothing_of_the_planner():
     """The validator's modules import only the standard library, numpy, its own ``validation`` package and
-    the contract modules of ca3p_msgs_py (plan, scene, scene_io) - no planner code, no shared geometry."""
+    the contract modules of ca3p_msgs_py (plan, scene, scene_io, tolerances) - no planner code, no shared geometry."""
     import ast
     import pathlib
     import sys
 
     root = pathlib.Path(v.__file__).parent
     files = [root / "validator.py", *sorted((root / "validation").glob("*.py"))]
-    allowed_msgs = {"ca3p_msgs_py.plan", "ca3p_msgs_py.scene", "ca3p_msgs_py.scene_io"}
+    allowed_msgs = {"ca3p_msgs_py.plan", "ca3p_msgs_py.scene", "ca3p_msgs_py.scene_io", "ca3p_msgs_py.tolerances"}
     for f in files:
         for node in ast.walk(ast.parse(f.read_text())):
             if isinstance(node, ast.ImportFrom):
@@ -448,3 +448,22 @@ def test_the_exact_solver_enumerates_contact_modes_where_lemke_ends_on_a_ray():
     z = lcp_exact.solve_lcp(M, q)
     assert z is not None and lcp_exact.is_solution(M, q, z)
     assert np.abs(z).max() < 1.0  # normalised forces, m/s: nothing ill-conditioned
+
+
+@pytest.mark.parametrize("depth, fixed, accepted", [
+    (0.2e-3, False, True),  # two movable boxes 0.2 mm into each other: within 0.3 mm
+    (0.5e-3, False, False),
+    (0.05e-3, True, True),  # a movable box 0.05 mm into a fixed one: within 0.1 mm
+    (0.2e-3, True, False),
+])
+def test_overlap_tolerance_depends_on_whether_a_body_is_fixed(depth, fixed, accepted):
+    """Two boxes beside the target's path, ``depth`` m into each other all along: movable-movable pairs may
+    overlap 0.3 mm, anything into a fixed obstacle 0.1 mm (ca3p_msgs_py.tolerances)."""
+    pair = [("lower", (0.06, 0.06), (0.42, 0.30, 0.0), not fixed),
+            ("upper", (0.06, 0.06), (0.42, 0.36 - depth, 0.0), True)]
+    scene = scene_from_dict(scene_dict(pair), name="vtest")
+    report = v.validate_plan(make_plan(scene, STRAIGHT), scene)
+    assert report.ok == accepted, report.summary()
+    if not accepted:
+        assert report.kinds == {"overlap"}
+        assert f"'lower' and 'upper' overlap by {depth * 1000:.2f} mm" in report.violations[0].message

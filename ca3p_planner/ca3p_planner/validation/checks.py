@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from ca3p_msgs_py.tolerances import FIXED_OVERLAP, ROD_OVERLAP, pair_overlap
 
 from . import geometry as g
 from .model import CONTACT_GAP, ModelBody, Prediction, StepInput, bodies_from_scene, pose_error, predict_step
@@ -18,8 +19,8 @@ STEP_TIME = 0.05  # s, step_model.md
 F_N_MAX = 0.3  # normalised force limit (m/s)
 SLIDE_MAX = 0.15  # m/s
 CORNER_MARGIN = 0.005  # m
-FIXED_OVERLAP = 1e-4  # m: target or rod into a fixed obstacle (and the rod into any obstacle)
-BODY_OVERLAP = 1e-3  # m: any two bodies
+# overlaps (m): FIXED_OVERLAP any body into a fixed obstacle, ROD_OVERLAP the rod into any obstacle, pair_overlap
+# per pair of bodies (ca3p_msgs_py.tolerances: the one definition the planner's acceptance reads too)
 EXACT = 1e-6  # m (and s): rod position, contact offset continuity, step times
 FORCE_EPS = 1e-9  # cone and limit slack
 MOVED_POS, MOVED_ANG = 1e-4, 1e-3  # an obstacle "moved" beyond these (m, rad)
@@ -205,7 +206,7 @@ class PlanChecker:
             self.add(k, "workspace", f"rod disc at {np.round(rod, 4).tolist()} leaves the workspace {where}", key="rod")
         for i, body in enumerate(self.bodies[1:], start=1):
             depth = -g.disc_polygon_distance(rod, r, polys[i])
-            if depth > FIXED_OVERLAP:
+            if depth > ROD_OVERLAP:
                 self.add(k, "rod_collision", f"rod disc overlaps {'fixed' if body.fixed else 'movable'} obstacle "
                          f"{body.name!r} by {depth * 1000:.2f} mm {where}", key=body.name)
         for i in range(len(polys)):
@@ -217,7 +218,7 @@ class PlanChecker:
                     if depth > FIXED_OVERLAP:
                         self.add(k, "fixed_contact", f"target overlaps fixed obstacle {self.bodies[j].name!r} by "
                                  f"{depth * 1000:.2f} mm {where}", key=j)
-                elif depth > BODY_OVERLAP:
+                elif depth > pair_overlap(self.bodies[i].fixed, self.bodies[j].fixed):
                     self.add(k, "overlap", f"{self.bodies[i].name!r} and {self.bodies[j].name!r} overlap by "
                              f"{depth * 1000:.2f} mm {where}", key=(i, j))
 
