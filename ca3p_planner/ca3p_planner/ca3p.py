@@ -25,7 +25,7 @@ Poses are the target's scene body-frame poses ``(x, y, theta)`` in ``world`` (m,
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -37,7 +37,8 @@ from .reachable import MIN_ALPHA, Push, ReachableSets, wrapped_diff
 from .steer import FlatSteer
 from .tree import Tree
 
-#: A face is steered from its midpoint only: contact offsets below this count as the midpoint (m).
+#: A face is steered from its midpoint only: contact offsets below this count as the midpoint (m). The steering's
+#: pushes then start at the node's own offset: a plan's contact offset never jumps.
 MIDPOINT_TOL = 1e-6
 #: The contact offset after a step must match ``s0 + slide_rate tau`` this closely (m).
 OFFSET_TOL = 1e-7
@@ -280,6 +281,8 @@ class CA3P:
             if k >= len(pushes):
                 break
             push = pushes[k]
+            if push.face == t.face[node]:  # "the midpoint" is within MIDPOINT_TOL: start where the node's contact is
+                push = replace(push, s0=float(t.s[node]))
             out = self.simulate_contacts(node, push)
             if not out.ok and t.touching[node]:
                 push, out = self.fallback_push(node, push)  # in contact: try other sticking pushes

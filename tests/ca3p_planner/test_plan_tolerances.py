@@ -15,9 +15,11 @@ from ca3p_msgs_py.errors import PlanCode
 from ca3p_msgs_py.plan import Plan
 from ca3p_msgs_py.scene_io import load_scene
 from ca3p_msgs_py.tolerances import BODY_OVERLAP, FIXED_OVERLAP
-from ca3p_planner.planner import plan
-from ca3p_planner.problem import PlannerOptions
+from ca3p_planner.ca3p import CA3P, MIDPOINT_TOL
+from ca3p_planner.planner import extract_path, plan
+from ca3p_planner.problem import PlannerOptions, make_problem
 from ca3p_planner.validation import geometry as vg
+from ca3p_planner.validation.checks import PlanChecker
 from ca3p_planner.validation.model import bodies_from_scene
 
 from ca3p_planner import validator as v
@@ -71,3 +73,29 @@ def test_a_plan_on_paper_scene1_keeps_movable_boxes_out_of_the_fixed_hexagon():
         assert depth <= limit + 1e-12, f"{a} and {b} overlap by {depth * 1e3:.3f} mm at step {k}"
     report = v.validate_plan(result.plan, scene)
     assert report.ok, report.summary()
+
+
+def test_steering_from_a_node_just_off_the_midpoint_starts_where_the_node_ends():
+    """The goal-directed extension steers from a face's midpoint and takes offsets below MIDPOINT_TOL as the
+    midpoint. Its pushes must start at the node's own offset, not snap it to 0: a node whose edge started just
+    above 1e-6 m and whose contact drifted just below it (round-off of the contact model) once gave a plan
+    whose offset jumped 1e-6 m with no sliding (paper_scene1, seed 120, step 19), which the validator rejects."""
+    scene = load_scene("paper_scene1")
+    search = CA3P(make_problem(scene), PlannerOptions(seed=0))
+    t = search.tree
+    face = int(t.face[0])
+    s_start, s_end = MIDPOINT_TOL * (1 + 1e-9), MIDPOINT_TOL * (1 - 1e-9)
+    node = search._add_node(t.pose[0].copy(), face, s_start, s_end, 0, np.zeros(3), t.obstacles[0].copy())
+    assert search._steerable(slice(node, node + 1))[0, face]  # steered on its own face, from "the midpoint"
+    search.follow_dubins(node, face)
+    assert t.n > node + 1, "the steering took no step"
+    children = [i for i in range(node + 1, t.n) if t.face[i] == t.face[t.parent[i]]]
+    assert children
+    for i in children:
+        assert t.s_start[i] == t.s[t.parent[i]], f"node {i} starts at {t.s_start[i]!r}, its parent ends at " \
+                                                 f"{t.s[t.parent[i]]!r}"
+    steps = extract_path(search.problem, t, t.n - 1, search.body, search.model.obstacle_names, "ca3p", 0).steps
+    checker = PlanChecker(Plan(scene=scene.name, planner="ca3p", steps=steps), scene)
+    for k in range(len(checker.steps) - 1):
+        checker.check_sequence(k)
+    assert not checker.violations, checker.violations
