@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from ca3p_controller.mpc import FamilyMPC, MPCConfig, dynamics, linearise, rod_velocity_world
+from ca3p_controller.mpc import FamilyMPC, MPCConfig
+from ca3p_controller.mpc_model import dynamics, linearise, rod_velocity_world
 from ca3p_msgs_py.scene import Body, Shape
 from ca3p_planner.mechanics import PushedBody
 
