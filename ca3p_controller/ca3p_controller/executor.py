@@ -19,7 +19,6 @@ World frame, SI; rod commands are the rod tip's velocity (x, y, z) in ``world``.
 
 from __future__ import annotations
 
-import enum
 import time
 from dataclasses import dataclass, field
 
@@ -29,39 +28,35 @@ from ca3p_msgs_py.plan import Plan
 from ca3p_planner.mechanics import ROD_RADIUS, PushedBody
 
 from .estimator import StateEstimator
-from .mpc import FamilyMPC, MPCConfig, rod_velocity_world
+from .execution_types import Command, Failure, Measurement, Phase
+from .mpc import FamilyMPC, MPCConfig
+from .mpc_model import rod_velocity_world
 from .plan_check import PlanRejected, check_control_sequence, check_plan
 from .retime import Segment, segments_from_plan
-from .rod_motion import clamp_speed, follow_waypoints, segment_polygon_distance
+from .rod_motion import clamp_speed, follow_waypoints, over_waypoints, retreat_waypoints, segment_polygon_distance
 
 __all__ = ["Command", "ExecutorConfig", "Failure", "Measurement", "Phase", "PlanExecutor", "PlanRejected",
            "check_plan"]
 
-
-class Phase(enum.StrEnum):
-    APPROACH = "approach"
-    CONTACT = "contact"
-    PUSH = "push"
-    SWITCH = "switch"
-    RETREAT = "retreat"
-    DONE = "done"
-    FAILED = "failed"
-
-
-class Failure(enum.StrEnum):
-    TRACKING_ERROR = "tracking_error"  # error to the nominal above the threshold
-    CONTACT_LOST = "contact_lost"  # rod away from the face for too long, or beyond its end
-    OBSTACLE_DEVIATION = "obstacle_deviation"  # an obstacle far from where the plan predicted it
-    NO_CONTACT = "no_contact"  # the slow approach travelled its limit without touching
-    STALE_PERCEPTION = "stale_perception"  # no camera frame for too long
-    BLOCKED = "blocked"  # free motion (or the slow approach) commanded but the rod does not move
+#: a segment's start error times this is its replan threshold for ``tracking_grace``: a plan accepted with a start
+#: error near or past the thresholds (``start_angle_tolerance`` exceeds ``max_angle_error``) gets room to close it
+START_ERROR_MARGIN = 1.25
+#: candidate times of the nearest-nominal-point search (``max_lag`` = 1.5 s: one per ~0.05 s)
+NEAREST_SAMPLES = 32
+#: m/s along the face: while settling (the nominal at its end), the rod keeps pressing into the face only while
+#: the MPC moves it faster than this along the face; slower it holds still instead of creeping into the target
+SETTLE_SLIDE_SPEED = 0.002
+#: free motion counts as blocked only when the commanded travel exceeds this many ``stuck_distance`` (a rod
+#: commanded to hold still is not blocked)
+BLOCKED_TRAVEL_FACTOR = 2.0
 
 
 @dataclass
 class ExecutorConfig:
-    """Execution settings (SI). Replan thresholds: ``max_position_error`` / ``max_angle_error`` (raised to 1.25 x
-    a segment's start error for ``tracking_grace`` s), contact loss (``contact_loss_gap`` for
-    ``contact_loss_time``, or the rod beyond the face end), ``max_obstacle_deviation``, ``stale_time``."""
+    """Execution settings (SI). Replan thresholds: ``max_position_error`` / ``max_angle_error`` (raised to
+    :data:`START_ERROR_MARGIN` x a segment's start error for ``tracking_grace`` s), contact loss
+    (``contact_loss_gap`` for ``contact_loss_time``, or the rod beyond the face end), ``max_obstacle_deviation``,
+    ``stale_time``."""
 
     push_speed: float = 0.05  #: m/s, rod speed of the re-timed nominal
     contact_speed_limit: float = 0.075  #: m/s, rod speed limit while pushing (1.5 x push speed)
@@ -77,14 +72,16 @@ class ExecutorConfig:
     clearance: float = 0.03  #: m above the tallest body while moving over them
     retreat_distance: float = 0.005  #: m back along the face normal while lifting off a face (diagonal)
     retreat_lift: float = 0.01  #: m above the object height where the diagonal retreat ends (then straight up)
-    stuck_time: float = 2.0  #: s; commanded free motion that moves the rod less than ``stuck_distance`` fails
+    #: s; commanded motion (free, or the slow approach) that moves the rod less than ``stuck_distance`` fails with
+    #: ``blocked``: the controller's one "rod blocked" watchdog (the supervisor replans on it)
+    stuck_time: float = 2.0
     stuck_distance: float = 0.002  #: m
     press_speed: float = 0.001  #: m/s, least rod speed into the face while the nominal pushes
     press_slope: float = 0.07  #: extra speed into the face per m/s along it (covers a 4 deg angle error)
     waypoint_tol: float = 5e-4  #: m
     max_position_error: float = 0.02  #: m
     max_angle_error: float = 0.2  #: rad
-    tracking_grace: float = 2.0  #: s; a segment's start error (x 1.25) raises the thresholds this long
+    tracking_grace: float = 2.0  #: s; a segment's start error (x START_ERROR_MARGIN) raises the thresholds this long
     contact_loss_gap: float = 0.004  #: m
     contact_loss_time: float = 0.3  #: s
     max_obstacle_deviation: float = 0.03  #: m
@@ -111,43 +108,6 @@ class ExecutorConfig:
     start_position_tolerance: float = 0.02  #: m, plan start vs current target pose
     start_angle_tolerance: float = 0.3  #: rad
     mpc: MPCConfig = field(default_factory=MPCConfig)
-
-
-@dataclass
-class Measurement:
-    """What the node hands over each tick: rod tip (x, y, z) m in world; new camera frames (each with
-    ``stamp`` s and target ``pose``); latest measured obstacle poses by name (optional)."""
-
-    rod: np.ndarray
-    frames: list = field(default_factory=list)
-    obstacles: dict = field(default_factory=dict)
-
-
-@dataclass
-class Command:
-    """Rod velocity to send (``velocity`` (3,) m/s, world) and the executor's report for this tick."""
-
-    t: float
-    velocity: np.ndarray
-    phase: Phase
-    segment: int
-    position_error: float = 0.0  #: m, to the nominal (push phase)
-    angle_error: float = 0.0  #: rad
-    contact_offset: float = 0.0
-    gap: float = float("inf")
-    mode: str = ""
-    fallback: bool = False
-    solve_time: float = 0.0  #: s, MPC tick (wall)
-    solve_cpu_time: float = 0.0  #: s, MPC tick (CPU time of the thread)
-    compute_time: float = 0.0  #: s, whole tick
-    missed_deadline: bool = False
-    replan_needed: bool = False
-    failure: Failure | None = None
-    message: str = ""
-
-    @property
-    def done(self) -> bool:
-        return self.phase is Phase.DONE
 
 
 class PlanExecutor:
@@ -190,26 +150,23 @@ class PlanExecutor:
         face = seg.face
         lim = float(self.body.offset_limit(face))
         s = float(np.clip(seg.x[0, 3], -lim, lim))
-        contact_rod = self.body.rod_position(pose, face, s)
+        return self.body.rod_position(pose, face, s), self._normal_world(pose, face)
+
+    def _normal_world(self, pose, face: int) -> np.ndarray:
+        """Inward unit normal (2,) in ``world`` of ``face`` of the target at ``pose`` (x, y, theta)."""
         n = self.body.faces[face].normal_in
         c, sn = np.cos(pose[2]), np.sin(pose[2])
-        n_w = np.array([c * n[0] - sn * n[1], sn * n[0] + c * n[1]])
-        return contact_rod, n_w
+        return np.array([c * n[0] - sn * n[1], sn * n[0] + c * n[1]])
 
     def _approach_waypoints(self, rod, pose, switch: bool):
         cfg = self.cfg
         seg = self.segments[self.segment]
         contact_rod, n_w = self._face_geometry(pose, seg)
         pre = np.array([*(contact_rod - cfg.standoff * n_w), cfg.push_height])
-        wps = []
         low = rod[2] < self.object_height
         direct = (low and np.linalg.norm(rod[:2] - pre[:2]) <= cfg.direct_radius
                   and self._clear_of_target(rod[:2], pre[:2], pose))
-        if switch or not direct:
-            wps.append((np.array([rod[0], rod[1], self.safe_height]), cfg.free_speed))
-            wps.append((np.array([pre[0], pre[1], self.safe_height]), cfg.free_speed))
-        wps.append((pre, cfg.free_speed))
-        self._wps = wps
+        self._wps = over_waypoints(rod, pre, self.safe_height, cfg.free_speed, lift=switch or not direct)
         self.estimator.set_face(None)
 
     def _clear_of_target(self, a, b, pose) -> bool:
@@ -219,17 +176,10 @@ class PlanExecutor:
         return segment_polygon_distance(a, b, poly) >= ROD_RADIUS + self.cfg.direct_margin
 
     def _retreat_waypoints(self, rod, pose, face: int):
-        """Off a face: one diagonal waypoint ``retreat_distance`` back along the face normal and up to
-        ``retreat_lift`` above the object, then straight up to the safe height (no long low retreat that
-        could drive the rod into a body behind it)."""
+        """Off ``face``: ``retreat_distance`` back diagonally up to ``retreat_lift`` above the object, then up."""
         cfg = self.cfg
-        n = self.body.faces[face].normal_in
-        c, sn = np.cos(pose[2]), np.sin(pose[2])
-        n_w = np.array([c * n[0] - sn * n[1], sn * n[0] + c * n[1]])
-        back_xy = rod[:2] - cfg.retreat_distance * n_w
-        z1 = max(float(rod[2]), min(self.safe_height, self.object_height + cfg.retreat_lift))
-        self._wps = [(np.array([*back_xy, z1]), cfg.free_speed),
-                     (np.array([*back_xy, max(z1, self.safe_height)]), cfg.free_speed)]
+        self._wps = retreat_waypoints(rod, self._normal_world(pose, face), cfg.retreat_distance,
+                                      self.object_height + cfg.retreat_lift, self.safe_height, cfg.free_speed)
         self.estimator.set_face(None)
 
     def _follow(self, rod) -> np.ndarray | None:
@@ -285,7 +235,7 @@ class PlanExecutor:
             return
         travel = p[3] + float(np.linalg.norm(cmd.velocity)) * cfg.control_period
         self._progress = (p[0], p[1], p[2], travel)
-        if t - p[1] >= cfg.stuck_time and travel > 2.0 * cfg.stuck_distance:
+        if t - p[1] >= cfg.stuck_time and travel > BLOCKED_TRAVEL_FACTOR * cfg.stuck_distance:
             self._fail(cmd, Failure.BLOCKED, f"rod blocked in {p[0]}: moved less than {cfg.stuck_distance * 1e3:.0f} "
                        f"mm in {t - p[1]:.2f} s while commanded {travel * 1e3:.0f} mm")
 
@@ -326,7 +276,7 @@ class PlanExecutor:
         lo = min(max(self._tau_ref, tau_clock - cfg.max_lag), hi)
         if cfg.max_lag <= 0.0 or hi <= lo:
             return hi if cfg.max_lag <= 0.0 else max(lo, self._tau_ref)
-        cand = np.linspace(lo, hi, 32)
+        cand = np.linspace(lo, hi, NEAREST_SAMPLES)
         nom = seg.state_at(cand)
         d = (np.hypot(x[0] - nom[:, 0], x[1] - nom[:, 1])
              + cfg.angle_weight * np.abs(wrap_angle(x[2] - nom[:, 2])))
@@ -358,8 +308,8 @@ class PlanExecutor:
         else:
             self._lost_since = None
         grace = tau_clock < cfg.tracking_grace
-        pmax = max(cfg.max_position_error, 1.25 * self._start_err[0]) if grace else cfg.max_position_error
-        amax = max(cfg.max_angle_error, 1.25 * self._start_err[1]) if grace else cfg.max_angle_error
+        pmax = max(cfg.max_position_error, START_ERROR_MARGIN * self._start_err[0]) if grace else cfg.max_position_error
+        amax = max(cfg.max_angle_error, START_ERROR_MARGIN * self._start_err[1]) if grace else cfg.max_angle_error
         if pe > pmax or ae > amax:
             return self._fail(cmd, Failure.TRACKING_ERROR, f"tracking error {pe * 1e3:.1f} mm / {ae:.3f} rad")
         predicted = seg.obstacle_poses_at(near)  # where the plan has the obstacles with the target where it is
@@ -393,7 +343,7 @@ class PlanExecutor:
         _, n_w = self._face_geometry(est.pose, seg)
         vn = float(v @ n_w)
         vn_min = cfg.press_speed + cfg.press_slope * float(np.linalg.norm(v - vn * n_w))
-        moving = tau < seg.duration or vn_min > cfg.press_speed + cfg.press_slope * 0.002
+        moving = tau < seg.duration or vn_min > cfg.press_speed + cfg.press_slope * SETTLE_SLIDE_SPEED
         if moving and vn < vn_min:  # keep pressing: an angle error must not turn sliding into pulling
             v = v + (vn_min - vn) * n_w
         cmd.velocity = np.array([v[0], v[1], self._hold_height(rod)])
@@ -411,9 +361,9 @@ class PlanExecutor:
             self.segment += 1
             seg = self.segments[self.segment]
             contact_rod, n_w = self._face_geometry(est.pose, seg)
-            pre = contact_rod - self.cfg.standoff * n_w
-            self._wps += [(np.array([pre[0], pre[1], self.safe_height]), self.cfg.free_speed),
-                          (np.array([pre[0], pre[1], self.cfg.push_height]), self.cfg.free_speed)]
+            pre = np.array([*(contact_rod - self.cfg.standoff * n_w), self.cfg.push_height])
+            # the retreat ends at the safe height: over to the next face's pre-contact point and down
+            self._wps += over_waypoints(rod, pre, self.safe_height, self.cfg.free_speed)[1:]
             self.phase = Phase.SWITCH
         else:
             self.phase = Phase.RETREAT

@@ -1,5 +1,6 @@
-"""Free motion of the rod: waypoint following, clearance of a straight move past a footprint, and the camera's
-line of sight to the target's marker (moving the rod out of it). World frame, m; pure numpy, no ROS."""
+"""Free motion of the rod: waypoints onto and off a face, waypoint following, clearance of a straight move past a
+footprint, and the camera's line of sight to the target's marker (moving the rod out of it). World frame, m; pure
+numpy, no ROS."""
 
 from __future__ import annotations
 
@@ -69,6 +70,24 @@ def follow_waypoints(wps: list, rod, tol: float, period: float) -> np.ndarray | 
             continue
         return d / dist * min(speed, dist / period)
     return None
+
+
+def over_waypoints(start, goal, safe_height: float, speed: float, lift: bool = True) -> list:
+    """Free motion from ``start`` to ``goal`` (x, y, z; m): with ``lift`` up to ``safe_height`` m, level to above
+    ``goal`` and down to it (over the bodies), else straight there; (point, ``speed`` m/s) pairs."""
+    if not lift:
+        return [(goal, speed)]
+    return [(np.array([start[0], start[1], safe_height]), speed), (np.array([goal[0], goal[1], safe_height]), speed),
+            (goal, speed)]
+
+
+def retreat_waypoints(rod, normal, distance: float, lift_height: float, safe_height: float, speed: float) -> list:
+    """Off a face: one diagonal waypoint ``distance`` m back against the face's inward ``normal`` (2,, world) and up
+    to ``lift_height`` m (not below the rod, not above ``safe_height``), then straight up to ``safe_height`` (no long
+    low retreat that could drive the rod into a body behind it); (point, ``speed`` m/s) pairs."""
+    back_xy = rod[:2] - distance * normal
+    z1 = max(float(rod[2]), min(safe_height, lift_height))
+    return [(np.array([*back_xy, z1]), speed), (np.array([*back_xy, max(z1, safe_height)]), speed)]
 
 
 def rod_hides_point(rod, point, camera, margin: float = 0.025, samples: int = 200) -> bool:
