@@ -6,10 +6,11 @@ by :func:`~ca3p_controller.plan_check.check_plan`; a malformed control sequence 
 field named, :func:`~ca3p_controller.plan_check.check_control_sequence`), executes it with a
 :class:`~ca3p_controller.executor.PlanExecutor`, and asks for a new plan from the current state
 when the executor reports a failure (tracking error, contact lost, obstacle far from its
-prediction, no contact). Plan failures and replans are bounded; past the bound the run fails
-safely (pusher stopped) with the reason. Perception of the target going stale stops the pusher
-while it pushes the target, ``stale_time`` after the newest camera frame or after the touch, whichever
-is later (the executor's own check, its model carrying the estimate meanwhile, and this supervisor's);
+prediction, no contact, a blocked rod: the executor's watchdog is the only one). Plan failures
+and replans are bounded; past the bound the run fails safely (pusher stopped) with the reason.
+Perception of the target going stale stops the pusher while it pushes the target, ``stale_time``
+after the newest camera frame or after the touch, whichever is later (the executor's own check, its
+model carrying the estimate meanwhile, and this supervisor's);
 free motion and the slow approach to a face go on, since an untouched target does not move (the
 rod hides the marker whenever it closes in on a face on the camera's side).
 
@@ -46,8 +47,10 @@ from ca3p_msgs_py.geometry import wrap_angle
 from ca3p_msgs_py.plan import Plan
 from ca3p_planner.mechanics import PushedBody
 
-from .executor import Command, ExecutorConfig, Measurement, Phase, PlanExecutor
+from .execution_types import Command, Measurement, Phase
+from .executor import ExecutorConfig, PlanExecutor
 from .plan_check import PlanRejected, check_control_sequence
+from .plan_requests import PlanRequests
 from .rod_motion import away_from_camera, clamp_speed, follow_waypoints, view_clearing_waypoints
 
 
@@ -100,10 +103,6 @@ class SupervisorConfig:
     #: could only carry the target out again); 0: never
     goal_stop_fraction: float = 0.7
     goal_stop_age_s: float = 0.2
-    #: free motion (approach, switch, retreat) that moves the rod less than ``stuck_distance_m`` in
-    #: ``stuck_time_s`` while commanded counts as blocked (an unreachable waypoint, the rod on a body)
-    stuck_time_s: float = 3.0
-    stuck_distance_m: float = 0.002
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
 
 
@@ -129,20 +128,14 @@ class RunSupervisor:
         self.state = RunState.IDLE
         self.goal: tuple | None = None
         self.executor: PlanExecutor | None = None
-        self.expected_plan_id: int | None = None
-        self.replans = self.plan_failures = self.face_switches = self.plans_executed = 0
+        self.requests = PlanRequests()
+        self.replans = self.face_switches = self.plans_executed = 0
         self.result = ""  # "" while running or idle; "success" or a failure reason at the end
         self.message = ""
         self.paused = False
         self.last_target: Frame | None = None  # the newest target measurement handed to tick
         self._pauses: list[list[float]] = []  # [start, end] sim s of each pause of this run (end inf: paused)
-        self._answered_at = 0.0
         self._segment = 0
-        self._pending_request = False
-        self._request_not_before = -np.inf  # sim s: no /plan request before this (retry delay)
-        self.request_id = 0  # number of the latest /plan request
-        self._requested_at: float | None = None  # sim s the outstanding request went out
-        self._progress: tuple[float, np.ndarray] | None = None  # (sim s, rod) of the last free-motion progress
         self._clear_wps: list | None = None  # waypoints of the view clearing (None: not computed yet)
         self._clear_started = self._clear_done = None  # sim s the clearing began / the rod got to its spot
         self._parked = False  # the rod went to the spot behind the target after no fresh pose came
@@ -156,10 +149,10 @@ class RunSupervisor:
         if g.shape != (3,) or not np.all(np.isfinite(g)):
             raise ValueError(f"goal must be 3 finite numbers [x, y, theta], got {goal!r}")
         self.goal = tuple(float(v) for v in g)
-        self.executor, self.expected_plan_id = None, None
-        self.replans = self.plan_failures = self.face_switches = self.plans_executed = 0
+        self.executor = None
+        self.requests.new_run()
+        self.replans = self.face_switches = self.plans_executed = 0
         self.result, self.message = "", "planning"
-        self._request_not_before, self._requested_at = -np.inf, None
         self._ask_for_plan()
         self._pauses = [[float(t), np.inf]] if self.paused else []
 
@@ -168,23 +161,19 @@ class RunSupervisor:
 
         ``request_id`` (from :attr:`Tick.request_id`): an answer to any but the latest request is ignored.
         """
-        if self.state is not RunState.PLANNING or self._requested_at is None:
+        if self.state is not RunState.PLANNING or not self.requests.take_answer(request_id):
             return
-        if request_id is not None and int(request_id) != self.request_id:
-            return
-        self._requested_at = None
         if plan_id is None:
             return self._plan_failed(t, message)
-        self.expected_plan_id, self._answered_at = int(plan_id), float(t)
+        self.requests.accept(plan_id, t)
         self.state = RunState.WAITING_PLAN
 
     def _plan_failed(self, t: float, message: str) -> None:
-        self.plan_failures += 1
-        if self.plan_failures >= self.cfg.max_plan_failures:
-            return self._finish(RunState.FAILED, "planning_failed",
-                                f"{self.plan_failures} plan requests failed: {message}")
-        self.message, self._pending_request = f"plan request failed ({message}); asking again", True
-        self._request_not_before = float(t) + self.cfg.retry_delay_s
+        failures = self.requests.failed()
+        if failures >= self.cfg.max_plan_failures:
+            return self._finish(RunState.FAILED, "planning_failed", f"{failures} plan requests failed: {message}")
+        self.message = f"plan request failed ({message}); asking again"
+        self.requests.retry(t, self.cfg.retry_delay_s)
 
     def on_control_sequence(self, plan: Plan, t: float, target_pose, rod) -> bool:
         """A control sequence arrived; executes it when it is the plan asked for. True if accepted.
@@ -194,7 +183,7 @@ class RunSupervisor:
         planner's answer to a goal the target already meets) ends the run as success when ``target_pose`` is
         within ``goal_tolerance`` of the goal, and is refused otherwise.
         """
-        if self.state is not RunState.WAITING_PLAN or int(plan.plan_id) != self.expected_plan_id:
+        if self.state is not RunState.WAITING_PLAN or not self.requests.is_expected(plan.plan_id):
             return False
         try:
             check_control_sequence(plan, self.body)
@@ -206,12 +195,12 @@ class RunSupervisor:
                              f"the target is already at the goal (plan {plan.plan_id} has 1 step): nothing to execute")
                 return True
             executor = PlanExecutor(self.body, plan, self.object_height, self.cfg.executor,
-                                    expected_plan_id=self.expected_plan_id)
+                                    expected_plan_id=self.requests.expected_plan_id)
             executor.start(self.exec_time(t), target_pose, rod)
         except PlanRejected as exc:
             self._execution_failed(f"plan rejected: {exc}")
             return False
-        self.executor, self.state, self._segment, self._progress = executor, RunState.EXECUTING, 0, None
+        self.executor, self.state, self._segment = executor, RunState.EXECUTING, 0
         self.plans_executed += 1
         self.message = f"executing plan {plan.plan_id} ({len(executor.segments)} face segments)"
         return True
@@ -219,7 +208,7 @@ class RunSupervisor:
     def refuse_control_sequence(self, plan_id: int, reason: str) -> bool:
         """The control sequence of the plan asked for cannot be used (it does not decode, or handling it failed):
         refuse it with ``reason`` and ask for a new plan. True if it was the one asked for."""
-        if self.state is not RunState.WAITING_PLAN or int(plan_id) != self.expected_plan_id:
+        if self.state is not RunState.WAITING_PLAN or not self.requests.is_expected(plan_id):
             return False
         self._execution_failed(f"plan rejected: control sequence {plan_id}: {reason}")
         return True
@@ -245,7 +234,7 @@ class RunSupervisor:
             self._pauses.append([float(t), np.inf])
         elif not paused and self.paused and self._pauses:
             self._pauses[-1][1] = float(t)
-        self.paused, self._progress = paused, None
+        self.paused = paused
 
     def exec_time(self, t: float) -> float:
         """Execution time of sim time ``t``: ``t`` minus the time paused before it (s)."""
@@ -267,7 +256,7 @@ class RunSupervisor:
 
     def _tick(self, t: float, rod, frames: list[Frame], obstacles: dict, last_target_stamp: float | None,
               rod_stamp: float | None) -> Tick:
-        out = Tick(np.zeros(3), request_id=self.request_id)
+        out = Tick(np.zeros(3), request_id=self.requests.request_id)
         for f in frames:
             if self.last_target is None or f.stamp >= self.last_target.stamp:
                 self.last_target = f
@@ -278,15 +267,13 @@ class RunSupervisor:
                 self.message = f"rod pose not measured for {t - rod_stamp:.2f} s: pusher stopped"
                 return out
             return self._tick_clearing(t, np.asarray(rod, float), out)
-        if self._pending_request and t >= self._request_not_before:
+        if self.requests.due(t):
             return self._send_request(t, out)
-        if (self.state is RunState.PLANNING and self._requested_at is not None
-                and t - self._requested_at > self.cfg.plan_timeout_s):
-            self._requested_at = None
+        if self.state is RunState.PLANNING and self.requests.timed_out(t, self.cfg.plan_timeout_s):
             self._plan_failed(t, f"no /plan answer within {self.cfg.plan_timeout_s} s")
             return out
-        if self.state is RunState.WAITING_PLAN and t - self._answered_at > self.cfg.plan_wait_s:
-            self._execution_failed(f"no control sequence for plan {self.expected_plan_id} "
+        if self.state is RunState.WAITING_PLAN and t - self.requests.answered_at > self.cfg.plan_wait_s:
+            self._execution_failed(f"no control sequence for plan {self.requests.expected_plan_id} "
                                    f"within {self.cfg.plan_wait_s} s")
             return out
         if self.state is not RunState.EXECUTING or self.paused:
@@ -318,9 +305,7 @@ class RunSupervisor:
             self.message = f"target not measured {age}: pusher stopped"
         else:
             out.velocity = np.asarray(cmd.velocity, float)
-            if self._blocked(t, np.asarray(rod, float), cmd.phase, out.velocity):
-                out.velocity = np.zeros(3)
-        if self._pending_request and t >= self._request_not_before:
+        if self.requests.due(t):
             return self._send_request(t, out)
         return out
 
@@ -328,10 +313,10 @@ class RunSupervisor:
     def _ask_for_plan(self) -> None:
         """Go for a /plan request: first clear the view when configured, else at once."""
         if self.cfg.clear_view:
-            self.state, self._pending_request = RunState.CLEARING, False
+            self.state, self.requests.pending = RunState.CLEARING, False
             self._clear_wps, self._clear_started, self._clear_done, self._parked = None, None, None, False
         else:
-            self.state, self._pending_request = RunState.PLANNING, True
+            self.state, self.requests.pending = RunState.PLANNING, True
 
     def _tick_clearing(self, t: float, rod: np.ndarray, out: Tick) -> Tick:
         """Move the rod out of the camera's line of sight to the target, then wait for a fresh target pose."""
@@ -361,10 +346,10 @@ class RunSupervisor:
         if not fresh and t - self._clear_done > cfg.view_wait_s and not self._parked and self._park(rod):
             return out
         if fresh or t - self._clear_done > cfg.view_wait_s:
-            self.state, self._pending_request = RunState.PLANNING, True
+            self.state, self.requests.pending = RunState.PLANNING, True
             self.message = "planning" if fresh else (f"no fresh target pose within {cfg.view_wait_s} s; "
                                                      "planning anyway")
-            if t >= self._request_not_before:
+            if self.requests.due(t):
                 return self._send_request(t, out)
         return out
 
@@ -393,26 +378,8 @@ class RunSupervisor:
         return True
 
     def _send_request(self, t: float, out: Tick) -> Tick:
-        self.request_id += 1
-        self._pending_request, self._requested_at = False, float(t)
-        out.request_plan, out.request_id = True, self.request_id
+        out.request_plan, out.request_id = True, self.requests.send(t)
         return out
-
-    def _blocked(self, t: float, rod: np.ndarray, phase: Phase, velocity: np.ndarray) -> bool:
-        """True (and the execution failed) when commanded free motion has not moved the rod for too long."""
-        if phase not in (Phase.APPROACH, Phase.SWITCH, Phase.RETREAT) or float(np.linalg.norm(velocity)) < 1e-3:
-            self._progress = None
-            return False
-        if self._progress is None or float(np.linalg.norm(rod - self._progress[1])) > self.cfg.stuck_distance_m:
-            self._progress = (float(t), rod.copy())
-            return False
-        if t - self._progress[0] <= self.cfg.stuck_time_s:
-            return False
-        self._progress = None
-        self._execution_failed(f"rod blocked in {phase}: moved less than {self.cfg.stuck_distance_m * 1e3:.0f} mm "
-                               f"in {self.cfg.stuck_time_s} s while commanded {np.linalg.norm(velocity):.3f} m/s "
-                               f"at {np.round(rod, 4).tolist()}")
-        return True
 
     def _at_goal(self, t: float) -> bool:
         """True when a fresh target measurement lies within ``goal_stop_fraction`` of the goal tolerance."""
@@ -452,7 +419,18 @@ class RunSupervisor:
 
     def _finish(self, state: RunState, result: str, message: str) -> None:
         self.state, self.result, self.message = state, result, message
-        self.executor, self._pending_request, self._requested_at = None, False, None
+        self.executor = None
+        self.requests.cancel()
+
+    @property
+    def expected_plan_id(self) -> int | None:
+        """The plan the latest accepted /plan answer named: the only control sequence executed."""
+        return self.requests.expected_plan_id
+
+    @property
+    def plan_failures(self) -> int:
+        """Failed /plan answers in this run."""
+        return self.requests.failures
 
     @property
     def phase(self) -> str:

@@ -362,7 +362,7 @@ def test_a_stale_rod_pose_stops_the_pusher():
 
 def test_free_motion_that_does_not_move_the_rod_fails_and_replans():
     """An unreachable waypoint or a rod resting on a body must not hang the run (nor push on forever)."""
-    loop = _started(_config(stuck_time_s=1.0))
+    loop = _started(_config(executor=ExecutorConfig(stuck_time=1.0)))
     assert loop.answer()
     rod = loop.plant.rod_position()  # the arm does not follow: the rod stays here
     outs = []
