@@ -66,8 +66,8 @@ def rod_velocity_world(body: PushedBody, face: int, x, u) -> np.ndarray:
     """Rod velocity in ``world`` (m/s, (..., 2)) that realises input ``u`` at state ``x``.
 
     ``R(theta) (J_c A J_c^T f + slide_rate t)`` (docs/paper_notes.md#pushing-mechanics): the contact point's
-    velocity in the slider frame (its rigid motion plus the slide along the face), rotated into ``world``; the rod axis is rigidly offset
-    from the contact point along the normal, so it moves with it.
+    velocity in the slider frame (its rigid motion plus the slide along the face), rotated into ``world``; the rod
+    axis is rigidly offset from the contact point along the normal, so it moves with it.
     """
     x, u = np.asarray(x, float), np.asarray(u, float)
     v = body.pusher_velocity(face, x[..., 3], u[..., 0], u[..., 1], u[..., 2])
