@@ -24,6 +24,7 @@ Poses are the target's scene body-frame poses ``(x, y, theta)`` in ``world`` (m,
 
 from __future__ import annotations
 
+import enum
 import time
 from dataclasses import dataclass, field, replace
 
@@ -33,7 +34,7 @@ from .interaction import InteractionModel
 from .mechanics import STEP_TIME, PushedBody
 from .pathcheck import PathChecker
 from .problem import PlannerOptions, PlanningProblem
-from .reachable import MIN_ALPHA, Push, ReachableSets, wrapped_diff
+from .reachable import MIN_ALPHA, NearestPoint, Push, ReachableSets, wrapped_diff
 from .steer import FlatSteer
 from .tree import Tree
 
@@ -44,8 +45,12 @@ MIDPOINT_TOL = 1e-6
 OFFSET_TOL = 1e-7
 #: The goal-directed extension replans its Dubins path when the target strays this far from it (m, rad).
 REPLAN_POSITION, REPLAN_ANGLE = 0.002, 0.02
-#: Steps a random extension may take towards its sample (RRT-connect style, on one face).
-EXTEND_STEPS = 1
+#: m: a replanned Dubins path may be this much longer than what was left of the old one; a push that set the
+#: target back further leaves the rest to the search.
+REPLAN_SLACK = 0.02
+#: m: only a node this close to the goal tries to reach the goal tolerance in one step (a full step moves the
+#: target by at most F_MAX * STEP_TIME = 15 mm).
+GOAL_CONNECT_RADIUS = 0.02
 #: Extra score (m) of a goal-directed extension that starts with a face switch.
 SWITCH_COST = 0.05
 #: Goal-directed extensions start from the node with the least ``COST_WEIGHT * path so far + Dubins length``.
@@ -65,9 +70,17 @@ TRIED_RADIUS, TRIED_ANGLE = 0.015, 0.15
 #: Probability of a sample drawn around the goal (normal, standard deviations NEAR_GOAL_SIGMA in m, m, rad).
 #: The goal tolerance is small (5 mm, 0.05 rad in the paper's scenes): a node that ends a few mm or degrees off,
 #: often against a pushed obstacle where it may not switch faces, needs short pushes from its neighbourhood.
-#: 20 seeds (13 Dec): paper_scene1 6/20 -> 13/20 validated, scene4 median 1.4 -> 0.7 s, scene0 19/20 -> 20/20.
 NEAR_GOAL_BIAS = 0.2
 NEAR_GOAL_SIGMA = np.array([0.01, 0.01, 0.1])
+
+
+class StopReason(enum.StrEnum):
+    """Why a search stopped (``stats["stop_reason"]`` of a plan result; its value in JSON)."""
+
+    GOAL = "goal"  # the goal node was reached
+    MAX_NODES = "max_nodes"  # the tree reached the node cap
+    TIME_LIMIT = "time_limit"  # the wall-clock limit passed
+    EXHAUSTED = "exhausted"  # the tree cannot grow: every ray rejected, every goal-directed extension tried
 
 
 @dataclass
@@ -75,7 +88,7 @@ class SearchResult:
     """Outcome of a search: the goal node (None on failure), why it stopped, statistics."""
 
     goal_node: int | None
-    reason: str  # "goal", "max_nodes", "time_limit" or "exhausted" (the tree cannot grow)
+    reason: StopReason
     stats: dict = field(default_factory=dict)
 
 
@@ -125,22 +138,22 @@ class CA3P:
             return self.goal + self.rng.normal(0.0, NEAR_GOAL_SIGMA), False
         return self.rng.uniform(self.sample_low, self.sample_high), False
 
-    def nearest_reachable(self, q) -> tuple[int, int, int, float, float]:
-        """Line 4: nearest point to ``q`` over every node's reachable sets: ``(node, face, sample, alpha, d2)``."""
+    def nearest_reachable(self, q) -> NearestPoint:
+        """Line 4: nearest point to ``q`` over every node's reachable sets."""
         t = self.tree
         return self.reach.project(q, t.pose[: t.n], t.reach[: t.n], t.ray_ok[: t.n], t.face[: t.n],
                                   self.options.switch_penalty, norms=t.reach_norm[: t.n])
 
-    def generating_state(self, near) -> int:
+    def generating_state(self, near: NearestPoint) -> int:
         """Line 5: the generating state (tree node) of the reachable set that holds the nearest point."""
-        return near[0]
+        return near.node
 
-    def connect(self, gen: int, near, q) -> tuple[Push, np.ndarray]:
+    def connect(self, gen: int, near: NearestPoint, q) -> tuple[Push, np.ndarray]:
         """Line 6: the input from node ``gen`` on the chosen face that gets closest to ``q``, and its end pose."""
         t = self.tree
-        face = near[1]
+        face = near.face
         s0 = float(t.s[gen]) if face == t.face[gen] else 0.0
-        push, end, _ = self.reach.refine(q, t.pose[gen], face, s0, near[2])
+        push, end, _ = self.reach.refine(q, t.pose[gen], face, s0, near.sample)
         return push, end
 
     def simulate_contacts(self, gen: int, push: Push):
@@ -166,16 +179,24 @@ class CA3P:
         return self._add_node(pose, push.face, push.s0, float(outcome.contact_offset), gen,
                               np.array([push.f_n, push.f_t, push.slide_rate]), np.asarray(outcome.obstacle_poses))
 
-    def continue_towards(self, node: int, q, last_d2: float):
-        """Keep extending from the new ``node`` towards the same sample on the same face (RRT-connect style);
-        the next nearest tuple, with alpha 0 when it would not get closer."""
+    def random_extension(self, near: NearestPoint, q) -> int | None:
+        """Lines 5-11 for a random sample ``q``: one step from the generating state of ``near`` towards it; the
+        new node, or None (the nearest point is already covered, the tree is full, the step is a node already
+        or is rejected: then its ray is not tried again)."""
         t = self.tree
-        mask = np.zeros((1, self.body.n_faces, self.reach.n_samples), dtype=bool)
-        mask[0, t.face[node]] = t.ray_ok[node, t.face[node]]
-        near = self.reach.project(q, t.pose[node: node + 1], t.reach[node: node + 1], mask)
-        if near[4] >= last_d2 - 1e-8:
-            return 0, 0, 0, 0.0, np.inf
-        return node, near[1], near[2], near[3], near[4]
+        if near.alpha < MIN_ALPHA or t.full:
+            return None
+        gen = self.generating_state(near)
+        push, _ = self.connect(gen, near, q)
+        if t.child_with(gen, push.face, push.s0, (push.f_n, push.f_t, push.slide_rate)) is not None:
+            t.ray_ok[gen, near.face, near.sample] = False  # the ray's full step is a node already: grow from it
+            self.counts["known_steps"] += 1
+            return None
+        outcome = self.simulate_contacts(gen, push)
+        if not outcome.ok:
+            t.ray_ok[gen, near.face, near.sample] = False  # do not try this ray again
+            return None
+        return self.extend(gen, push, outcome)
 
     def goal_reached(self, node: int) -> bool:
         """Line 12 (cheap part): the node itself lies within the goal tolerance."""
@@ -185,7 +206,7 @@ class CA3P:
         """Line 12: one step from ``node`` into the goal tolerance, checked like every edge; the goal node or None."""
         t = self.tree
         d = wrapped_diff(self.goal, t.pose[node])
-        if np.hypot(d[0], d[1]) > 0.02 or t.full:
+        if np.hypot(d[0], d[1]) > GOAL_CONNECT_RADIUS or t.full:
             return None
         near = self.reach.project(self.goal, t.pose[node: node + 1], t.reach[node: node + 1],
                                   t.face_ok[node: node + 1, :, None] & np.ones(self.reach.n_samples, bool))
@@ -297,7 +318,7 @@ class CA3P:
             dev = wrapped_diff(t.pose[node], predicted)
             if np.hypot(dev[0], dev[1]) > REPLAN_POSITION or abs(dev[2]) > REPLAN_ANGLE:
                 new_len = float(self.steer.length(t.pose[node], face, self.goal))
-                if new_len > remaining + 0.02 or abs(t.s[node]) > MIDPOINT_TOL:
+                if new_len > remaining + REPLAN_SLACK or abs(t.s[node]) > MIDPOINT_TOL:
                     return None  # pushed off course: leave the rest to the search
                 remaining = new_len
                 pushes, _ = self.steer.plan_pushes(t.pose[node], face, self.goal)
@@ -307,7 +328,7 @@ class CA3P:
     def fallback_push(self, node: int, push: Push):
         """When a planned push from a node in contact is rejected (mostly: the pusher would slip), the
         first accepted sticking push of the same strength with another force direction; else the failure."""
-        mu = self.body.mu * 0.95
+        mu = self.steer.mu_steer  # inside the friction cone by the steering's margin, as every goal-directed push
         planned = push.f_t / max(push.f_n, 1e-12)
         out = None
         for ratio in sorted(FALLBACK_RATIOS * mu, key=lambda r: abs(r - planned))[:FALLBACK_TRIES]:
@@ -341,46 +362,31 @@ class CA3P:
 
     def solve(self) -> SearchResult:
         """Run Algorithm 1 until the goal is reached, the node cap or the time limit, or until the tree cannot grow
-        ("exhausted": every ray of every node was rejected and every goal-directed extension tried; the search
-        would otherwise draw samples until the time limit, e.g. from a start pinned against a pushed box at the
-        workspace edge)."""
+        (:attr:`StopReason.EXHAUSTED`: every ray of every node was rejected and every goal-directed extension
+        tried; the search would otherwise draw samples until the time limit, e.g. from a start pinned against a
+        pushed box at the workspace edge)."""
         t = self.tree
         goal_node = 0 if self.goal_reached(0) else None
         while goal_node is None and not t.full:
             if self.time_up():
-                return self._result(None, "time_limit")
+                return self._result(None, StopReason.TIME_LIMIT)
             q, is_goal = self.sample()
             self.counts["samples"] += 1
             if is_goal:
                 goal_node = self.goal_directed_extension()
                 continue
             near = self.nearest_reachable(q)
-            if not np.isfinite(near[4]) and not self._goal_starts().any():
-                return self._result(None, "exhausted")
-            n_before = t.n
-            for _ in range(EXTEND_STEPS):
-                if near[3] < MIN_ALPHA or t.full:
-                    break
-                gen = self.generating_state(near)
-                push, _ = self.connect(gen, near, q)
-                if t.child_with(gen, push.face, push.s0, (push.f_n, push.f_t, push.slide_rate)) is not None:
-                    t.ray_ok[gen, near[1], near[2]] = False  # the ray's full step is a node already: grow from it
-                    self.counts["known_steps"] += 1
-                    break
-                outcome = self.simulate_contacts(gen, push)
-                if not outcome.ok:
-                    t.ray_ok[gen, near[1], near[2]] = False  # do not try this ray again
-                    break
-                new = self.extend(gen, push, outcome)
-                goal_node = new if self.goal_reached(new) else self.connect_goal(new)
-                if goal_node is not None or self.time_up():
-                    break
-                near = self.continue_towards(new, q, near[4])
-            if goal_node is None and t.n > n_before and not t.full:
-                goal_node = self.try_clear_goal(t.n - 1)  # from the branch's last node
+            if not np.isfinite(near.d2) and not self._goal_starts().any():
+                return self._result(None, StopReason.EXHAUSTED)
+            new = self.random_extension(near, q)
+            if new is None:
+                continue
+            goal_node = new if self.goal_reached(new) else self.connect_goal(new)
+            if goal_node is None and not t.full:
+                goal_node = self.try_clear_goal(new)
         if goal_node is None:
-            return self._result(None, "time_limit" if self.time_up() else "max_nodes")
-        return self._result(goal_node, "goal")
+            return self._result(None, StopReason.TIME_LIMIT if self.time_up() else StopReason.MAX_NODES)
+        return self._result(goal_node, StopReason.GOAL)
 
     # -- helpers -----------------------------------------------------------------------------------
     def _add_node(self, pose, face, s_start, s, parent, inputs, obstacles) -> int:
@@ -403,7 +409,7 @@ class CA3P:
             self.cost[i] = self.cost[parent] + float(np.hypot(*(pose[:2] - self.tree.pose[parent, :2])))
         return i
 
-    def _result(self, goal_node, reason) -> SearchResult:
+    def _result(self, goal_node: int | None, reason: StopReason) -> SearchResult:
         stats = {"nodes": int(self.tree.n), "planning_time_s": time.perf_counter() - self.t0,
                  **self.counts, "rejections": dict(self.rejections)}
         return SearchResult(goal_node, reason, stats)

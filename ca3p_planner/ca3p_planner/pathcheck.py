@@ -21,6 +21,9 @@ SWEEP_SAMPLES = 8
 FIXED_TOLERANCE, ROD_TOLERANCE = FIXED_OVERLAP, ROD_OVERLAP
 #: Overlap tolerated between two bodies that may both move (m).
 OVERLAP_TOLERANCE = BODY_OVERLAP
+#: m: the sweep's broad phase counts an obstacle as within reach this much beyond the target's bounding circle,
+#: the rod and the step's travel, so that no obstacle the narrow phase would catch is skipped.
+BROAD_PHASE_MARGIN = 0.005
 
 
 class PathChecker:
@@ -67,7 +70,7 @@ class PathChecker:
         if not len(self.vertices):
             return True
         moved = np.any(np.abs(do) > 1e-12, axis=1)  # (M,) obstacles the step moves
-        reach = self.target_radius + 2.5 * ROD_RADIUS + float(np.hypot(d[0], d[1])) + 0.005
+        reach = self.target_radius + 2.5 * ROD_RADIUS + float(np.hypot(d[0], d[1])) + BROAD_PHASE_MARGIN
         far = np.hypot(*(o0[:, :2] - p0[:2]).T) > reach + self.radii
         if not moved.any() and far.all():
             return True  # broad phase: nothing within reach of the target and the rod

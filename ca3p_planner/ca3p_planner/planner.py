@@ -17,7 +17,7 @@ from ca3p_msgs_py.geometry import wrap_angle
 from ca3p_msgs_py.plan import Plan, PlanStep
 from ca3p_msgs_py.scene import MOVABLE, Scene
 
-from .ca3p import CA3P, SearchResult
+from .ca3p import CA3P, SearchResult, StopReason
 from .mechanics import STEP_TIME, PushedBody
 from .problem import PLANNERS, PlannerOptions, PlanningProblem, make_problem
 from .rrtc import RRTc
@@ -70,7 +70,7 @@ def plan(scene: Scene, planner: str = "ca3p", options: PlannerOptions | None = N
     stats["planning_time_s"] = time.perf_counter() - t0
     stats["stop_reason"] = result.reason
     if result.goal_node is None:
-        code = PlanCode.TIMEOUT if result.reason == "time_limit" else PlanCode.NO_PATH
+        code = PlanCode.TIMEOUT if result.reason is StopReason.TIME_LIMIT else PlanCode.NO_PATH
         return PlanResult(None, code, stats, search.tree if keep_tree else None)
     the_plan = extract_path(problem, search.tree, result.goal_node, search.body, search.model.obstacle_names,
                             planner, options.seed)

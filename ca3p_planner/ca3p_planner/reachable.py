@@ -17,6 +17,7 @@ face of every node at once (numpy); only the chosen face is refined with a finer
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -42,6 +43,21 @@ class Push:
     f_n: float
     f_t: float
     slide_rate: float
+
+
+class NearestPoint(NamedTuple):
+    """The nearest ray point of a :meth:`ReachableSets.project` query: the ray's node, face and sample, the force
+    scale ``alpha`` (0..1) that reaches it, and its weighted squared distance ``d2`` to the sample (inf: none)."""
+
+    node: int
+    face: int
+    sample: int
+    alpha: float
+    d2: float
+
+
+#: :meth:`ReachableSets.project`'s answer when every ray is masked.
+NO_NEAREST_POINT = NearestPoint(0, 0, 0, 0.0, np.inf)
 
 
 def wrapped_diff(q, p):
@@ -107,12 +123,12 @@ class ReachableSets:
         return np.einsum("...c,...c,c->...", reach, reach, self.w2) + 1e-18
 
     def project(self, q, poses, reach, ray_ok, current_face=None, switch_penalty: float = 0.0,
-                slide_penalty: float = 1e-6, norms=None):
+                slide_penalty: float = 1e-6, norms=None) -> NearestPoint:
         """Project sample ``q`` onto the rays of ``n`` nodes: ``poses (n, 3)``, ``reach (n, F, K, 3)``.
 
         ``ray_ok (n, F, K)`` masks the rays out of bounds; ``norms (n, F, K)`` is :meth:`ray_norms` of
-        ``reach`` when the caller has it. Returns ``(node, face, sample, alpha, dist2)`` of the nearest ray
-        point (weighted metric); ``alpha`` is 0 when every ray is masked.
+        ``reach`` when the caller has it. Returns the :class:`NearestPoint` (weighted metric);
+        :data:`NO_NEAREST_POINT` (``alpha`` 0, ``d2`` inf) when every ray is masked.
         Ranking adds ``switch_penalty`` (m) to the distance on faces other than ``current_face (n,)`` and
         ``slide_penalty`` (m) on sliding samples, so that sticking pushes on the same face win ties.
         """
@@ -130,8 +146,8 @@ class ReachableSets:
         flat = int(np.argmin(rank))
         n, f, k = np.unravel_index(flat, dist2.shape)
         if not np.isfinite(rank[n, f, k]):
-            return 0, 0, 0, 0.0, np.inf
-        return int(n), int(f), int(k), float(alpha[n, f, k]), float(dist2[n, f, k])
+            return NO_NEAREST_POINT
+        return NearestPoint(int(n), int(f), int(k), float(alpha[n, f, k]), float(dist2[n, f, k]))
 
     def refine(self, q, pose, face: int, s0: float, sample: int) -> tuple[Push, np.ndarray, float]:
         """Best input on one face towards ``q``: fine sticking ratios, or the chosen sliding sample.

@@ -10,10 +10,9 @@ on any contact with ANY obstacle (the baseline never pushes): the target must ke
 ``CONTACT_GAP`` to every obstacle, the rod must fit, and the workspace bounds hold. Nearest vertex by
 Dubins length over its faces (vectorised over the tree); edges are cut at ``MAX_EDGE`` of arc length, except
 towards a goal sample (goal bias as CA3P's): that edge follows the whole Dubins path to the goal or is dropped
-(RRT's connect to the goal), tried from the ``GOAL_CANDIDATES`` nearest vertices that have not tried it before.
-With the nearest vertex only, the same vertex failed every goal sample: paper_scene2 seed 5 covered the goal
-region with 1500 vertices and never arrived (29/30; 30/30 on scenes 2-4 with the candidates). The node cap
-counts the RRT's vertices (edge ends), the time limit counts wall clock.
+(RRT's connect to the goal), tried from the ``GOAL_CANDIDATES`` nearest vertices that have not tried it before:
+with the nearest vertex alone, the same vertex can fail every goal sample while the tree covers the goal region.
+The node cap counts the RRT's vertices (edge ends), the time limit counts wall clock.
 """
 
 from __future__ import annotations
@@ -22,7 +21,7 @@ import time
 
 import numpy as np
 
-from .ca3p import SearchResult, start_face
+from .ca3p import SearchResult, StopReason, start_face
 from .interaction import InteractionModel
 from .mechanics import F_MAX, STEP_TIME, PushedBody
 from .pathcheck import PathChecker
@@ -197,19 +196,19 @@ class RRTc:
     def solve(self) -> SearchResult:
         """Grow the RRT until a vertex lies in the goal tolerance, the vertex cap or the time limit; a goal
         sample tries the whole path to the goal."""
-        reason = "max_nodes"
+        reason = StopReason.MAX_NODES
         while len(self.vertices) < self.options.max_nodes and not self.tree.full:
             if self.time_up():
-                reason = "time_limit"
+                reason = StopReason.TIME_LIMIT
                 break
             q, is_goal = self.sample()
             self.counts["samples"] += 1
             new = self.connect_goal() if is_goal else self.extend(self.nearest(q)[0], q, to_goal=False)
             if new is not None and self.problem.goal_reached(self.tree.pose[new]):
-                return self._result(new, "goal")
+                return self._result(new, StopReason.GOAL)
         return self._result(None, reason)
 
-    def _result(self, goal_node, reason) -> SearchResult:
+    def _result(self, goal_node: int | None, reason: StopReason) -> SearchResult:
         stats = {"nodes": len(self.vertices), "steps": int(self.tree.n),
                  "planning_time_s": time.perf_counter() - self.t0, **self.counts}
         return SearchResult(goal_node, reason, stats)
