@@ -16,6 +16,7 @@ class PlanCode(str, enum.Enum):  # noqa: UP042 - str() and format() kept as they
     NO_SCENE = "no_scene"  # no scene state received (and file poses not allowed)
     STALE_SCENE = "stale_scene"  # the target's (or an obstacle's) last measurement is too old
     BUSY = "busy"  # a plan is already running and the queue is full
+    WORKER_DIED = "worker_died"  # the planner's worker process died (and the one restarted for the request too)
     TIMEOUT = "timeout"  # the time limit passed without a plan
     NO_PATH = "no_path"  # the node cap passed without a plan
 

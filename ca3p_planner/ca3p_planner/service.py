@@ -6,7 +6,8 @@ staleness per body (strict for the target, lenient for an obstacle that is merel
 a request into a checked :class:`~ca3p_planner.problem.PlanningProblem`, and runs the planner in a
 worker process so that the caller (the node's executor) stays responsive. One plan runs at a time:
 a request that arrives while one runs is refused with ``PlanCode.BUSY`` (documented in
-``docs/contract.md``), never dropped silently.
+``docs/contract.md``), never dropped silently. A worker that dies is restarted once for the same request;
+when the new one dies too the request is answered ``PlanCode.WORKER_DIED``.
 
 Times: ``now_s``/stamps are the node's clock (sim time under ``use_sim_time``); the planner's time
 limit counts wall time.
@@ -25,6 +26,7 @@ import numpy as np
 from ca3p_msgs_py.errors import PlanCode, PlanningError
 from ca3p_msgs_py.scene import Scene, Tolerance
 
+from .ca3p import StopReason
 from .mechanics import ROD_RADIUS
 from .planner import PlanResult, plan
 from .problem import PLANNERS, PlannerOptions, make_problem
@@ -85,8 +87,7 @@ def grown_workspace(scene: Scene, start, tolerance: float) -> Scene:
 
     A tracking error near an edge (the paper scenes' goal is 15 mm from one) leaves the target where the rod no
     longer fits behind it: the only push back inside needs the rod beyond the edge, and a search in the strict
-    workspace has nothing to extend (seen in the closed loop: 12 mm past the goal, three 50 s timeouts). The goal
-    and the rest of the plan may use the band."""
+    workspace has nothing to extend until its time limit. The goal and the rest of the plan may use the band."""
     try:
         poly = scene.target.polygon(np.asarray(start, float).reshape(3))
     except (TypeError, ValueError):
@@ -213,7 +214,7 @@ class PlanningService:
             if result.plan is None:
                 if result.code is PlanCode.TIMEOUT:
                     why = f"no plan within the time limit of {s.time_limit_s} s"
-                elif result.stats.get("stop_reason") == "exhausted":
+                elif result.stats.get("stop_reason") == StopReason.EXHAUSTED:
                     why = (f"no plan: the search tree cannot grow from the start (every push from its "
                            f"{result.stats.get('nodes')} nodes rejected)")
                 else:
@@ -223,7 +224,9 @@ class PlanningService:
             return PlanOutcome(PlanCode.OK, message, request_id, goal, result, scene)
         except PlanningError as exc:
             return PlanOutcome(exc.code, exc.message, request_id, goal)
-        except RuntimeError as exc:  # the node shuts down, or the worker died (WorkerDied)
+        except WorkerDied as exc:  # it died, and so did the fresh one started for this request
+            return PlanOutcome(PlanCode.WORKER_DIED, f"the planning worker died twice: {exc}", request_id, goal)
+        except RuntimeError as exc:  # the node shuts down (the service is closed)
             return PlanOutcome(PlanCode.BUSY, f"the planning worker is not available: {exc}", request_id, goal)
         finally:
             with self._lock:
