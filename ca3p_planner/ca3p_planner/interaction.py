@@ -8,7 +8,6 @@ Implements docs/step_model.md steps 1-4 on a :class:`~ca3p_msgs_py.scene.Scene`:
    edge-edge: the two ends of the clipped segment);
 3. the quasi-static LCP over all contacts (:mod:`ca3p_planner.contact_lcp`), two-way (CA3P: the target
    is unknown, the pusher's velocity prescribed) or one-way (CA3P-s: the target keeps its free motion);
-   optionally re-solved with any new obstacle-obstacle contact the predicted motion creates;
 4. obstacles left overlapping the target are pushed out along the minimum translation, then the step is
    rejected on a fixed contact, a rod collision, an overlap between bodies or leaving the workspace.
 
@@ -36,8 +35,6 @@ FIXED_TOLERANCE, ROD_TOLERANCE = FIXED_OVERLAP, ROD_OVERLAP
 OVERLAP_TOLERANCE = BODY_OVERLAP
 #: An LCP whose residual stays above this is a failed step.
 LCP_TOLERANCE = 1e-8
-#: Rounds of contact discovery (new obstacle-obstacle contacts from the predicted motion).
-MAX_ROUNDS = 3
 
 
 @dataclass
@@ -66,13 +63,11 @@ class StepOutcome:
 class InteractionModel:
     """Step model of a scene (docs/step_model.md). ``two_way=False`` gives the CA3P-s coupling."""
 
-    def __init__(self, scene: Scene, two_way: bool = True, swept_obstacle_contacts: bool = False):
-        """``swept_obstacle_contacts``: also add obstacle-obstacle contacts that the predicted motion of a
-        pushed obstacle creates (re-solving, at most :data:`MAX_ROUNDS` times). Off by default: the spec
-        (and the validator) activate obstacle-obstacle pairs by their start gap only."""
+    def __init__(self, scene: Scene, two_way: bool = True):
+        """Obstacle-obstacle pairs are active by their gap at the start of a step only, as in the spec and the
+        validator."""
         self.scene = scene
         self.two_way = bool(two_way)
-        self.swept_obstacle_contacts = bool(swept_obstacle_contacts)
         mt = scene.target.mass
         self.mu_ps = float(scene.friction.pusher_slider)
         self.mu_so = float(scene.friction.slider_obstacle)
@@ -241,18 +236,11 @@ class InteractionModel:
             self._add_body(bodies, j, op)
             contacts += self._target_contacts(j, gap, tp, path, t_poly0, op)
         self._add_chain(contacts, bodies, op, [j for j in active if not self.fixed[j]])
-        sol = None
+        sol = solve_contacts(contacts, bodies, dt)
         new_op = op.copy()
-        for _ in range(MAX_ROUNDS if self.swept_obstacle_contacts else 1):
-            sol = solve_contacts(contacts, bodies, dt)
-            new_op = op.copy()
-            for b, xi in sol.twists.items():
-                if b > 0 and np.any(np.abs(xi) > 1e-15):  # bodies without force keep their pose exactly
-                    new_op[b - 1] = self._advance(self.obstacles[b - 1], op[b - 1], xi, dt)
-            if not self.swept_obstacle_contacts:
-                break
-            if not self._add_swept_obstacle_contacts(contacts, bodies, op, new_op, sol):
-                break
+        for b, xi in sol.twists.items():
+            if b > 0 and np.any(np.abs(xi) > 1e-15):  # bodies without force keep their pose exactly
+                new_op[b - 1] = self._advance(self.obstacles[b - 1], op[b - 1], xi, dt)
         if sol.result.residual > LCP_TOLERANCE:
             fixed_involved = any(c.a > 0 and self.fixed[c.a - 1] or c.b > 0 and self.fixed[c.b - 1] for c in contacts)
             reason = "fixed_contact" if fixed_involved else "lcp_failed"
@@ -315,34 +303,6 @@ class InteractionModel:
                              for p, g in zip(man.points, man.gaps)]
                 if not self.fixed[k]:
                     frontier.append(k)
-
-    def _add_swept_obstacle_contacts(self, contacts, bodies, op, new_op, sol) -> bool:
-        """Add contacts where a predicted obstacle motion runs into an obstacle not yet in contact."""
-        seen = {tuple(sorted((c.a, c.b))) for c in contacts}
-        added = False
-        for b in [b for b in sol.twists if b > 0]:
-            j = b - 1
-            if np.allclose(new_op[j], op[j], atol=1e-12):
-                continue
-            cand = [k for k in self._near(self.obstacles[j].centroid_pose(new_op[j])[:2], self._radii[j], new_op)
-                    if k != j and tuple(sorted((b, k + 1))) not in seen]
-            if not cand:
-                continue
-            d = col.polygon_distance(self._polygons(new_op, [j]), self._polygons(new_op, cand))
-            for k in np.asarray(cand)[d < 0.0]:
-                t, hit = col.first_contact(self._verts[j], np.stack([op[j], new_op[j]]), self._polygons(op, [k]))
-                if np.isnan(t[0]):
-                    continue
-                hit_pose = hit[0]
-                man = col.contact_manifold(col.transform_many(self._verts[j], hit_pose), self._polygons(op, [k])[0])
-                back = _rot(op[j][2]) @ _rot(hit_pose[2]).T
-                p0 = (man.points - hit_pose[:2]) @ back.T + op[j][:2]
-                gaps = man.gaps + (man.points - p0) @ man.normal
-                seen.add(tuple(sorted((b, k + 1))))
-                self._add_body(bodies, k, op)
-                contacts += [Contact(b, k + 1, p, man.normal, float(g), self.mu_so) for p, g in zip(p0, gaps)]
-                added = True
-        return added
 
     # -- after the step --------------------------------------------------------------------------
     def _finish(self, target_pose, new_s, op, new_op, face, contacts, sol) -> StepOutcome:

@@ -9,7 +9,7 @@ and a message naming what is wrong.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from ca3p_msgs_py.errors import PlanCode, PlanningError
@@ -40,9 +40,7 @@ class PlannerOptions:
     extension may take towards the goal. ``switch_penalty`` (m, CA3P and CA3P-s): a face switch must bring the
     nearest reachable point this much closer to the sample than staying on the node's face. The paper's metric
     makes switches free (0); the default 0.01 about halves the face switches of a plan (each costs the closed loop
-    a lift, a move and an approach). ca3p-bench on paper_scene1, 30 trials (13-14 Dec, under the authors' rule of no
-    switch in contact): 20/30 validated, 5.4 switches and 0.73 m per plan with 0.01; 22/30, 9.1 switches and 0.80 m
-    with 0 (docs/results.md#planner-benchmark-ca3p-bench).
+    a lift, a move and an approach; docs/results.md#planner-history).
     ``switch_in_contact`` (CA3P and CA3P-s): whether the pusher may switch faces while the target touches an
     obstacle. Quasi-statically nothing moves while the rod is off the target, so it may (default), wherever the
     rod fits at the new face; False is the authors' rule (docs/paper_notes.md#planner-settings).
@@ -124,8 +122,3 @@ def make_problem(scene: Scene, start=None, goal=None, tolerance: Tolerance | Non
     # the planners work on the scene with the target at the start
     scene = scene.with_poses({scene.target.name: start}).with_goal_pose(goal)
     return PlanningProblem(scene=scene, start=start, goal=goal, tolerance=tol)
-
-
-def with_seed(options: PlannerOptions, seed: int | None) -> PlannerOptions:
-    """A copy of ``options`` with another seed."""
-    return replace(options, seed=seed)

@@ -107,17 +107,12 @@ def test_chain_pushed_box_pushes_a_second_box():
     assert all(o.n_contacts == 4 for o in outs) and outs[0].moved.all()
 
 
-def test_chain_through_a_gap_needs_swept_obstacle_contacts():
-    # 3 mm between the boxes, 10 mm per step: by the start gap alone the first box runs into the second
-    # (rejected as an overlap); with swept obstacle contacts the second box is pushed after the gap closes
+def test_a_pushed_box_that_runs_into_one_beyond_the_start_gap_is_an_overlap():
+    # 3 mm between the boxes, 10 mm per step: obstacle pairs are active by their start gap (< 2 mm) only, as in the
+    # spec and the validator, so the first box runs into the second and the step is rejected
     scene = make_scene([ahead(0.0), ((0.07, 0.12), (0.25 + 0.14 + 0.003, 0.1, 0.0))])
     out = InteractionModel(scene).step(scene.target.pose, InteractionModel(scene).initial_obstacle_poses(), *PUSH)
     assert not out.ok and out.reason == "overlap"
-    outs = run(InteractionModel(scene, swept_obstacle_contacts=True), 3)
-    assert all(o.ok for o in outs)
-    moved = outs[-1].obstacle_poses - InteractionModel(scene).initial_obstacle_poses()
-    assert moved[0, 0] == pytest.approx(0.03, abs=1e-9)
-    assert moved[1, 0] == pytest.approx(0.03 - 0.003, abs=1e-9)
 
 
 def test_one_way_keeps_target_on_free_path():
