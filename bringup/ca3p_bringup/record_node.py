@@ -58,10 +58,9 @@ COMPRESSED_TYPE = "sensor_msgs/msg/CompressedImage"
 DEFAULT_EXCLUDE = ("/rosout", "/parameter_events")
 #: Bound on a CA3P run's recording: MCAP file bytes (every topic) per recorded camera image (PNG, 640x480).
 #: Per image, not per sim minute: the images are most of the file and their number per sim second is fixed,
-#: while the machine's load changes how much wall-timed traffic a sim second holds. Measured on paper_scene0
-#: without the debug image: 63 kB per image (28.0 MB, 443 images of 59-85 kB PNG, 29.5 sim s). The bound holds
-#: even if every image were as large as the largest and zstd gained nothing; a raw 640x480 rgb8 image (922 kB)
-#: or the debug image recorded too (about twice the bytes) breaks it.
+#: while the machine's load changes how much wall-timed traffic a sim second holds. Above the largest PNG image
+#: (85 kB) with nothing gained by zstd; a raw rgb8 image (922 kB) or the debug image recorded too breaks it
+#: (docs/results.md#bringup-history).
 MAX_RECORDING_BYTES_PER_FRAME = 100_000
 
 

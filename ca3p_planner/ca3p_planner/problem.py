@@ -40,7 +40,7 @@ class PlannerOptions:
     extension may take towards the goal. ``switch_penalty`` (m, CA3P and CA3P-s): a face switch must bring the
     nearest reachable point this much closer to the sample than staying on the node's face. The paper's metric
     makes switches free (0); the default 0.01 about halves the face switches of a plan (each costs the closed loop
-    a lift, a move and an approach; docs/results.md#planner-history).
+    a lift, a move and an approach; docs/results.md#planner-benchmark-ca3p-bench).
     ``switch_in_contact`` (CA3P and CA3P-s): whether the pusher may switch faces while the target touches an
     obstacle. Quasi-statically nothing moves while the rod is off the target, so it may (default), wherever the
     rod fits at the new face; False is the authors' rule (docs/paper_notes.md#planner-settings).

@@ -1,9 +1,8 @@
 """The planner's worker process: one spawned process that runs the calls sent to it over a pipe.
 
-It uses a ``multiprocessing`` pipe and process only, no queues, locks or semaphores. A ``ProcessPoolExecutor``
-creates named semaphores; when the node exited, their finalizers raced the shut-down of the resource
-tracker (``Exception ignored ... Bad file descriptor``, ``leaked semaphore objects``; 3 of 36 test runs of the
-node's Ctrl-C tests on 14 Dec 2026).
+It uses a ``multiprocessing`` pipe and process only, no queues, locks or semaphores: a ``ProcessPoolExecutor``
+creates named semaphores whose finalizers race the shut-down of the resource tracker when the node exits
+(``Exception ignored ... Bad file descriptor``, ``leaked semaphore objects``).
 """
 
 from __future__ import annotations
