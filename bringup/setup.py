@@ -14,6 +14,9 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        # the ros2-run names (ros2 run <pkg> <name>) only where ros2 run looks; the console scripts (ca3p-*) also go
+        # there under colcon (setup.cfg install_scripts) and to the PATH of a virtual environment under pip
+        ("lib/" + package_name, glob("scripts/*")),
         ("share/" + package_name + "/config", glob("config/*")),
     ],
     install_requires=["setuptools", "mcap", "pyyaml", "numpy", "opencv-python-headless", "pillow"],
@@ -25,11 +28,8 @@ setup(
     entry_points={
         "console_scripts": [
             "ca3p-record = ca3p_bringup.record_node:main",
-            "record = ca3p_bringup.record_node:main",
             "ca3p-replay = ca3p_bringup.replay:main",
-            "replay = ca3p_bringup.replay:main",
             "ca3p-bringup = ca3p_bringup.bringup:main",
-            "bringup = ca3p_bringup.bringup:main",
         ],
     },
 )

@@ -14,6 +14,9 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        # the ros2-run names (ros2 run <pkg> <name>) only where ros2 run looks; the console scripts (ca3p-*) also go
+        # there under colcon (setup.cfg install_scripts) and to the PATH of a virtual environment under pip
+        ("lib/" + package_name, glob("scripts/*")),
         ("share/" + package_name + "/config", glob("config/*")),
     ],
     install_requires=["setuptools"],
@@ -25,13 +28,9 @@ setup(
     entry_points={
         "console_scripts": [
             "ca3p-validate = ca3p_planner.validator:main",
-            "planner_node = ca3p_planner.node:main",
             "ca3p-planner-node = ca3p_planner.node:main",
             "ca3p-plan = ca3p_planner.cli_plan:main",
             "ca3p-bench = ca3p_planner.bench:main",
-            "ca3p_plan = ca3p_planner.cli_plan:main",
-            "ca3p_bench = ca3p_planner.bench:main",
-
         ],
     },
 )

@@ -14,6 +14,9 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        # the ros2-run names (ros2 run <pkg> <name>) only where ros2 run looks; the console scripts (ca3p-*) also go
+        # there under colcon (setup.cfg install_scripts) and to the PATH of a virtual environment under pip
+        ("lib/" + package_name, glob("scripts/*")),
         ("share/" + package_name + "/config", glob("config/*")),
     ],
     install_requires=["setuptools"],
@@ -25,9 +28,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "sim_node = ca3p_sim.node:main",
             "ca3p-sim-node = ca3p_sim.node:main",
-            "ca3p-sim = ca3p_sim.node:main",
             "ca3p-sim-bench = ca3p_sim.bench:main",
         ],
     },

@@ -11,7 +11,7 @@ Example::
 
     import subprocess
     from ca3p_msgs_py.environment import ros_environment
-    subprocess.run(["ca3p-sim", "--help"], env=ros_environment(domain_id=42))
+    subprocess.run(["ca3p-sim-node", "--help"], env=ros_environment(domain_id=42))
 
 A private domain is taken with :func:`reserve_domain_id`: an exclusive ``flock`` on
 ``/tmp/ca3p-ros-domain-<id>.lock`` for as long as the reservation is held (the kernel drops it when
@@ -19,7 +19,7 @@ the holder dies, even by SIGKILL), so two test sessions, or a test session and a
 (which marks the domain it runs on with :func:`claim_domain_id`), never share a domain by chance::
 
     with reserve_domain_id() as domain:
-        subprocess.run(["ca3p-sim"], env=domain.export(ros_environment(domain_id=domain.domain_id)))
+        subprocess.run(["ca3p-sim-node"], env=domain.export(ros_environment(domain_id=domain.domain_id)))
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ Example::
 
     from ca3p_msgs_py.process import start_node
 
-    with start_node("ca3p-sim", name="sim", domain_id=42, ros_args=["-p", "scene_file:=paper_scene0"]) as sim:
+    with start_node("ca3p-sim-node", name="sim", domain_id=42, ros_args=["-p", "scene_file:=paper_scene0"]) as sim:
         ...                       # talk to it over DDS
         assert sim.poll() is None  # still running
     print(sim.returncode, sim.log_path.read_text())
@@ -157,7 +157,7 @@ def start_node(command: str | list[str], *, name: str, env: dict | None = None, 
                log_dir: str | Path | None = None, ros_args: list[str] | None = None) -> NodeProcess:
     """Start a node process.
 
-    ``command``: a console-script name (``"ca3p-sim"``) or a full argv list. ``name`` labels the
+    ``command``: a console-script name (``"ca3p-sim-node"``) or a full argv list. ``name`` labels the
     process and its log file ``<log_dir>/<name>.log`` (default log dir: ``$ROS_LOG_DIR``, else a new
     temp folder); it is not a node-name remap (pass ``ros_args=["-r", "__node:=x"]`` for that).
     ``env`` is the base environment (default ``os.environ``), made ready by :func:`ros_environment`

@@ -10,7 +10,7 @@ Example (a pytest fixture; the lead's ``tests/conftest.py`` provides it as ``pro
             yield group
 
     def test_sim_starts(processes):
-        sim = processes.start("ca3p-sim", name="sim")
+        sim = processes.start("ca3p-sim-node", name="sim")
         ...
 
 On exit every process is stopped (SIGINT, SIGTERM, SIGKILL), stale Fast DDS shared memory is
