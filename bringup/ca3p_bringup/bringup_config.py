@@ -1,7 +1,8 @@
 """Command line and configuration of ``ca3p-bringup`` (pure: no rclpy).
 
 :func:`parse_command_line` merges ``config/bringup.yaml`` (the defaults) with the command line into a
-:class:`BringupConfig`; :func:`node_launch` gives the argv (console script, else ``python -m``) and
+:class:`BringupConfig`; :func:`node_launch` gives the argv (installed executable, console script, else
+``python -m``: :mod:`~ca3p_bringup.executables`) and
 the ``--ros-args`` of one node: its package's parameter file (``--params-file``), then the bringup's
 own settings (``scene_file`` on every node of the set, seed, ``use_sim_time``, the sim's rate options),
 then ``--param`` overrides.
@@ -20,7 +21,9 @@ from pathlib import Path
 
 import yaml
 from ca3p_msgs_py.parameters import SCENE_FILE
-from ca3p_msgs_py.process import resolve_executable
+
+from .executables import ExecutableNotFound
+from .executables import node_command as find_node_command
 
 NODE_KEYS = ("sim", "perception", "planner", "controller")
 
@@ -238,21 +241,12 @@ class NodeLaunch:
 
 
 def node_command(spec: NodeSpec) -> list[str]:
-    """argv of a node: its console script, else ``python -m <module>``; ``BringupError`` when neither exists."""
-    if spec.executable:
-        try:
-            return [resolve_executable(spec.executable)]
-        except FileNotFoundError:
-            pass
-    if spec.module:
-        try:
-            found = importlib.util.find_spec(spec.module) is not None
-        except (ImportError, ValueError):
-            found = False
-        if found:
-            return [sys.executable, "-m", spec.module]
-    raise BringupError(f"node {spec.key!r}: neither the executable {spec.executable!r} nor the module "
-                       f"{spec.module!r} is installed")
+    """argv of a node: its colcon-installed executable, its console script, else ``python -m <module>``
+    (:func:`ca3p_bringup.executables.node_command`); ``BringupError`` when none exists."""
+    try:
+        return find_node_command(spec.package, spec.executable, spec.module)
+    except ExecutableNotFound as exc:
+        raise BringupError(f"node {spec.key!r}: {exc}") from None
 
 
 def node_launch(cfg: BringupConfig, key: str) -> NodeLaunch:
