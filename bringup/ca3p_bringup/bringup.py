@@ -1,17 +1,16 @@
 """``ca3p-bringup`` (``ros2 run ca3p_bringup bringup``): run the CA3P node set on a scene, end to end.
 
 First removes the Fast DDS shared memory that killed processes left in /dev/shm (and says how much)
-and marks its ``ROS_DOMAIN_ID`` as in use (:func:`start_up_checks`).
+and marks its ``ROS_DOMAIN_ID`` as in use (:mod:`~ca3p_bringup.start_up`).
 Starts the recorder (``ca3p-record``, its own process) and the nodes of ``--nodes`` (sim,
-perception, planner, controller), each a separate process via
-:func:`ca3p_msgs_py.process.start_node` with its package's ``config/*.yaml`` and the overrides;
-waits until each is ready (its node name in the graph and its key topic or service there; for
-the sim also a /clock message, for perception a scene-state message with the target); sends
-the scene's goal on ``goal_pose``; follows the run (:class:`~ca3p_bringup.run_monitor.RunMonitor`
-on the sim's ground truth, or on perception's scene state without a sim; time in sim time, wall
-time without a sim) with a live progress line; then stops every process (SIGINT, SIGTERM,
-SIGKILL; the recorder last, so the file is closed and complete), removes only unlocked Fast DDS
-shared memory, and writes ``summary.json``, ``paths.png`` and ``camera.gif`` in ``--out``
+perception, planner, controller), each a separate process with its package's ``config/*.yaml`` and the
+overrides (:class:`~ca3p_bringup.node_set.NodeSet`); waits until each is ready (its node name in the graph
+and its key topic or service there; for the sim also a /clock message, for perception a scene-state message
+with the target); sends the scene's goal on ``goal_pose``; follows the run
+(:class:`~ca3p_bringup.run_monitor.RunMonitor` on the sim's ground truth, or on perception's scene state
+without a sim; time in sim time, wall time without a sim) with a live progress line; then stops every
+process (SIGINT, SIGTERM, SIGKILL; the recorder last, so the file is closed and complete), removes only
+unlocked Fast DDS shared memory, and writes ``summary.json``, ``paths.png`` and ``camera.gif`` in ``--out``
 (``summary.json`` whole or not at all: where it cannot be written, a full disk, the summary goes to
 stderr and the exit code stays).
 
@@ -34,16 +33,16 @@ import signal
 import sys
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
 from . import run_monitor as rm
-from .bringup_config import BringupConfig, BringupError, node_launch, parse_command_line, ready_requirements
-from .die_with_parent import wrap
+from .bringup_config import BringupConfig, BringupError, parse_command_line, ready_requirements
+from .node_set import NodeSet
 from .recorder import EXIT_DISK_FULL, EXIT_WRITE_FAILED
-from .results import FrameSampler, format_summary, log_tail, plot_paths, save_summary, write_gif
+from .results import FrameSampler, format_summary, log_tail, save_summary, write_figures
+from .start_up import check_executables, start_up_checks
 
 CONTROLLER_STATUS = "ca3p_controller: execution"
 
@@ -55,7 +54,8 @@ class Bringup:
         self.cfg, self.scene, self.stop_event = cfg, scene, stop
         self.out = Path(cfg.out)
         self.logs = self.out / "logs"
-        self.procs: dict[str, object] = {}  # key -> NodeProcess, start order
+        self.nodes = NodeSet(cfg, self.logs)
+        self.procs = self.nodes.procs  # key -> NodeProcess, start order
         self.monitor = rm.RunMonitor(scene, cfg.time_limit, settle_s=cfg.settle,
                                      time_source="sim" if "sim" in cfg.nodes else "wall")
         g = cfg.gif
@@ -78,44 +78,6 @@ class Bringup:
         if self.use_sim_clock:
             return self.clock_s if self.clock_s is not None else 0.0
         return time.monotonic() - self.wall0
-
-    # ------------------------------------------------------------------ processes
-    def start_processes(self) -> None:
-        from ca3p_msgs_py.process import start_node
-
-        keys = (["recorder"] if self.cfg.record is not None else []) + list(self.cfg.nodes)
-        for key in keys:
-            launch = node_launch(self.cfg, key)
-            if key == "recorder":
-                self.cfg.record.parent.mkdir(parents=True, exist_ok=True)
-                launch.argv += ["--out", str(self.cfg.record)]
-            # each node gets SIGTERM should this process die (even by SIGKILL): no orphaned node set
-            proc = start_node(wrap(launch.argv), name=key, log_dir=self.logs, ros_args=launch.ros_args or None)
-            self.procs[key] = proc
-            shown = " ".join(launch.argv + (["--ros-args", *launch.ros_args] if launch.ros_args else []))
-            print(f"[bringup] started {key} (pid {proc.pid}): {shown}  log {proc.log_path}", flush=True)
-            for note in launch.notes:
-                print(f"[bringup] {key}: {note}", flush=True)
-
-    def dead_node(self):
-        """(key, exit code) of the first started process that has ended, else None."""
-        for key, proc in self.procs.items():
-            code = proc.poll()
-            if code is not None:
-                return key, code
-        return None
-
-    def stop_processes(self) -> dict[str, int]:
-        """Stop the nodes (in parallel), then the recorder; returns ``{key: exit code}``."""
-        nodes = [k for k in self.procs if k != "recorder"]
-        codes = {}
-        if nodes:
-            with ThreadPoolExecutor(max_workers=len(nodes)) as pool:
-                futures = {k: pool.submit(self.procs[k].stop, self.cfg.stop_timeout) for k in nodes}
-                codes = {k: f.result() for k, f in futures.items()}
-        if "recorder" in self.procs:
-            codes["recorder"] = self.procs["recorder"].stop(self.cfg.stop_timeout)
-        return codes
 
     # ------------------------------------------------------------------ ROS side
     def start_ros(self) -> None:
@@ -250,7 +212,7 @@ class Bringup:
         while waiting:
             if self.stop_event.is_set():
                 return self.fail(rm.EXIT_INTERRUPTED, "interrupted", "interrupted while the nodes were starting")
-            dead = self.dead_node()
+            dead = self.nodes.dead()
             if dead is not None:
                 return self.node_died(*dead, starting=True)
             waiting = [k for k in waiting if self.missing(k)]
@@ -316,7 +278,7 @@ class Bringup:
         while True:
             if self.stop_event.is_set():
                 return self.fail(rm.EXIT_INTERRUPTED, "interrupted", "interrupted (SIGINT/SIGTERM): stopping")
-            dead = self.dead_node()
+            dead = self.nodes.dead()
             if dead is not None:
                 return self.node_died(*dead)
             with self.lock:
@@ -344,7 +306,7 @@ class Bringup:
         print(f"[bringup] waiting up to {self.cfg.finish_wait:g} s for the controller to finish "
               f"(phase {self.monitor.controller.phase})", flush=True)
         wall_deadline = time.monotonic() + 10.0 * self.cfg.finish_wait + 5.0  # a stalled clock cannot hold us
-        while (not self.stop_event.is_set() and self.dead_node() is None and time.monotonic() < wall_deadline
+        while (not self.stop_event.is_set() and self.nodes.dead() is None and time.monotonic() < wall_deadline
                and self.now() - t_goal < self.cfg.finish_wait):
             with self.lock:
                 if self.monitor.controller.result:
@@ -352,7 +314,7 @@ class Bringup:
             time.sleep(0.05)
 
     def run(self) -> int:
-        self.start_processes()
+        self.nodes.start()
         self.start_ros()
         code = self.wait_ready()
         if code is not None:
@@ -372,7 +334,7 @@ class Bringup:
             self.node.destroy_node()
         if self.executor is not None:
             self.executor.shutdown(timeout_sec=1.0)
-        codes = self.stop_processes()
+        codes = self.nodes.stop()
         removed = clean_shared_memory()
         with self.lock:
             if self.monitor.outcome is None:
@@ -390,45 +352,9 @@ class Bringup:
             final = dict(self.monitor.last_poses)
         if save_summary(self.out, summary) is None:  # no room (a full disk): it went to stderr
             return summary
-        figures = {"paths.png": lambda p: plot_paths(self.scene, p, executed, plans, final,
-                                                     title=f"{self.scene.name}: {summary['reason']} (exit {code})"),
-                   "camera.gif": lambda p: write_gif(self.frames.frames, p,
-                                                     float(self.cfg.gif.get("frame_duration", 0.15)))}
-        for name, draw in figures.items():
-            try:
-                draw(self.out / name)
-            except Exception as exc:  # noqa: BLE001 - results are best effort; the summary is written
-                print(f"[bringup] {name} failed: {exc!r}", file=sys.stderr, flush=True)
-                (self.out / name).unlink(missing_ok=True)  # no cut-off figure left behind
+        write_figures(self.out, self.scene, f"{self.scene.name}: {summary['reason']} (exit {code})", executed, plans,
+                      final, self.frames.frames, float(self.cfg.gif.get("frame_duration", 0.15)))
         return summary
-
-
-def start_up_checks(env: dict | None = None):
-    """Before the bringup's own participant exists: clean stale shared memory, mark the ROS domain as used.
-
-    Removes the Fast DDS segments and ports whose owner is gone (a bringup or node killed with SIGKILL
-    leaves ~17.5 MB a participant; :func:`~ca3p_msgs_py.process.clean_shared_memory` never touches a
-    live one) and says how much. Claims ``ROS_DOMAIN_ID`` (default 0) through its lock file, so a test
-    session does not reserve this domain while the run goes on; warns when another process holds it.
-    Returns the claim (keep it referenced: releasing it frees the domain).
-    """
-    import os
-
-    from ca3p_msgs_py.environment import claim_domain_id
-    from ca3p_msgs_py.process import clean_shared_memory
-
-    env = os.environ if env is None else env
-    print(f"[bringup] {clean_shared_memory().message()}", flush=True)
-    try:
-        domain_id = int(env.get("ROS_DOMAIN_ID") or 0)
-        claim = claim_domain_id(domain_id, env)
-    except (ValueError, OSError):
-        return None  # rclpy reports a bad ROS_DOMAIN_ID itself
-    if not claim.held and not claim.inherited:
-        print(f"[bringup] warning: ROS domain {domain_id} is reserved by another process "
-              f"(pid {claim.holder or '?'}, {claim.path}): its nodes and this run's can talk to each other",
-              flush=True)
-    return claim
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -443,8 +369,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         cfg = parse_command_line(argv)
         scene = load_scene(cfg.scene)
-        for key in cfg.nodes + (["recorder"] if cfg.record else []):
-            node_launch(cfg, key)  # every executable is there: fail before starting anything
+        check_executables(cfg)
     except (BringupError, SceneError, FileNotFoundError) as exc:
         print(f"ca3p-bringup: error: {exc}", file=sys.stderr)
         return rm.EXIT_BAD_ARGS

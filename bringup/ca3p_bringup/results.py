@@ -8,7 +8,8 @@
   of the target and of every body that moved (dotted outlines);
 - :class:`FrameSampler` and :func:`write_gif`: ``camera.gif``, a short GIF of camera frames kept at a
   low rate, downscaled, at most ``max_frames`` (when full, every other frame is dropped and the
-  sampling period doubles, so the GIF always spans the whole run).
+  sampling period doubles, so the GIF always spans the whole run);
+- :func:`write_figures`: both figures, best effort.
 """
 
 from __future__ import annotations
@@ -170,6 +171,21 @@ def write_gif(frames, path: str | Path, frame_s: float = 0.2) -> Path | None:
     images[0].save(path, save_all=True, append_images=images[1:], duration=max(20, int(round(1000 * frame_s))),
                    loop=0, optimize=False)
     return path
+
+
+def write_figures(out: str | Path, scene: Scene, title: str, executed, planned, final_poses: dict, frames,
+                  frame_s: float) -> None:
+    """``paths.png`` (:func:`plot_paths`) and ``camera.gif`` (:func:`write_gif`) in ``out``, best effort: a figure
+    that fails is reported on stderr and not left behind cut off (the summary is what counts)."""
+    out = Path(out)
+    figures = {"paths.png": lambda p: plot_paths(scene, p, executed, planned, final_poses, title=title),
+               "camera.gif": lambda p: write_gif(frames, p, frame_s)}
+    for name, draw in figures.items():
+        try:
+            draw(out / name)
+        except Exception as exc:  # noqa: BLE001 - results are best effort
+            print(f"[bringup] {name} failed: {exc!r}", file=sys.stderr, flush=True)
+            (out / name).unlink(missing_ok=True)
 
 
 def format_summary(s: dict, out: str | Path) -> str:

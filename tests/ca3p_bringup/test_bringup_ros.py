@@ -73,6 +73,8 @@ def test_sigint_ends_everything_cleanly(processes, tmp_path):
     assert s["recording"] is None and not (out / "run.mcap").exists()
     assert {k: v["pid"] for k, v in s["processes"].items()} == pids
     assert all(Path(p).is_file() for p in s["node_logs"].values())
+    # one log per process: no rcl log file (python_<pid>_<time>.log) repeating it beside
+    assert sorted(p.name for p in (out / "logs").iterdir()) == ["planner.log", "sim.log"]
     assert s["processes"]["sim"]["exit_code"] == 0, (out / "logs" / "sim.log").read_text()
     # the sim's ground truth reached the monitor: the target was still at its start pose
     start = s["final_poses"]["target"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import re
 
-from ca3p_bringup.bringup import start_up_checks
+from ca3p_bringup.start_up import start_up_checks
 from ca3p_msgs_py.environment import RESERVED_DOMAIN_VAR, reserve_domain_id
 
 
