@@ -24,6 +24,7 @@ from . import geometry
 from .errors import SceneError
 from .paths import DATA_DIR
 from .scene import FIXED, MOVABLE, TARGET, Body, Friction, Goal, Scene, Shape, Tolerance
+from .tolerances import FIXED_OVERLAP
 
 FORMAT = "ca3p-scene/1"
 #: The scene ``make demo`` runs: the UR5 tabletop modelled on the paper's robot experiment.
@@ -314,7 +315,8 @@ def _check_consistency(r: _Reader, scene: Scene) -> None:
     obstacles = scene.obstacles
     for i, j in itertools.combinations(range(len(obstacles)), 2):
         a, b = obstacles[i], obstacles[j]
-        if FIXED not in (a.kind, b.kind) or not geometry.polygons_overlap(a.polygon(), b.polygon()):
+        if FIXED not in (a.kind, b.kind) or not geometry.polygons_overlap(a.polygon(), b.polygon(),
+                                                                          margin=FIXED_OVERLAP):
             continue
         k, other = (i, b) if a.kind == MOVABLE else (j, a)  # name the movable one, else the later one
         r.fail(f"obstacles[{k}].pose",

@@ -460,8 +460,9 @@ def test_overlap_tolerance_depends_on_whether_a_body_is_fixed(depth, fixed, acce
     """Two boxes beside the target's path, ``depth`` m into each other all along: movable-movable pairs may
     overlap 0.3 mm, anything into a fixed obstacle 0.1 mm (ca3p_msgs_py.tolerances)."""
     pair = [("lower", (0.06, 0.06), (0.42, 0.30, 0.0), not fixed),
-            ("upper", (0.06, 0.06), (0.42, 0.36 - depth, 0.0), True)]
-    scene = scene_from_dict(scene_dict(pair), name="vtest")
+            ("upper", (0.06, 0.06), (0.42, 0.36, 0.0), True)]
+    # the overlap comes from a measured scene state: a scene file may not hold a body inside a fixed one
+    scene = scene_from_dict(scene_dict(pair), name="vtest").with_poses({"upper": (0.42, 0.36 - depth, 0.0)})
     report = v.validate_plan(make_plan(scene, STRAIGHT), scene)
     assert report.ok == accepted, report.summary()
     if not accepted:
