@@ -20,3 +20,9 @@ BODY_OVERLAP = 3e-4
 def pair_overlap(a_fixed: bool, b_fixed: bool) -> float:
     """The overlap (m) allowed between two bodies, by whether each is fixed (two fixed bodies never move)."""
     return FIXED_OVERLAP if a_fixed or b_fixed else BODY_OVERLAP
+
+#: How far a plan's *start* may have the target inside a fixed obstacle (m, minimum translation): the planner
+#: plans from the nearest non-penetrating pose instead (the target touching the block, the face against it
+#: unusable for the rod), and the validator accepts a plan that starts there. 5 mm covers perception's noise on a
+#: target really pressed against a block (a few mm seen in closed loop); a deeper overlap is an invalid start.
+START_OVERLAP = 0.005

@@ -394,10 +394,11 @@ class CA3P:
         face where the rod fits with SWITCH_APPROACH of room to come down. Under the authors' rule
         (``options.switch_in_contact=False``) a node where the target touches an obstacle keeps its own face
         only; the root is exempt: the rod is not on the target yet (a replan starts after the controller lifted
-        it away), so choosing its first face is an approach, not a switch."""
+        it away), so choosing its first face is an approach, not a switch. At the root its own face too needs
+        room for the rod (a start pressed against a block cannot be pushed from the face against it)."""
         touching = bool(self.model.target_touches_obstacle(pose, obstacles))
         ok = np.zeros(self.body.n_faces, dtype=bool)
-        ok[face] = True
+        ok[face] = True if parent >= 0 else bool(self.model.rods_fit(pose, obstacles, [face], 0.0)[0])
         if not touching or parent < 0 or self.options.switch_in_contact:
             others = [f for f in range(self.body.n_faces) if f != face]
             ok[others] = self.model.rods_fit(pose, obstacles, others, 0.0, approach=SWITCH_APPROACH)

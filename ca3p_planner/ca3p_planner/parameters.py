@@ -38,6 +38,8 @@ TABLE = ParamTable(NODE_NAME, (
           0.0, 1e6),
     Param("start_workspace_tolerance", _S.start_workspace_tolerance, "a start footprint at most this far out of the "
           "workspace is planned in a workspace grown to hold it and the rod behind it (0 = refused)", "m", 0.0, 0.1),
+    Param("start_overlap_tolerance", _S.start_overlap_tolerance, "a start footprint at most this far inside fixed "
+          "obstacles is planned from the nearest pose clear of them, in contact (0 = refused)", "m", 0.0, 0.02),
     Param("scene_topic", names.SCENE_STATE, "scene-state MarkerArray topic", read_only=True),
 ))
 

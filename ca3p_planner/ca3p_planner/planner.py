@@ -56,6 +56,9 @@ def plan(scene: Scene, planner: str = "ca3p", options: PlannerOptions | None = N
          t0: float | None = None, keep_tree: bool = False) -> PlanResult:
     """Plan the retrieval of ``scene``'s target from ``start`` (default: its pose) to ``goal`` (default: the scene's).
 
+    A start a little inside fixed obstacles (``options.start_overlap_tolerance``) is planned from the nearest pose
+    clear of them: the plan's first step is that pose, and ``stats["start_shift_m"]`` says how far it moved.
+
     ``t0`` (``time.perf_counter()`` value) starts the time limit's clock; default now. ``keep_tree``: the result
     holds the search tree (to draw it: :func:`ca3p_planner.plan_plot.save_tree_png`), with or without a plan.
     """
@@ -63,7 +66,7 @@ def plan(scene: Scene, planner: str = "ca3p", options: PlannerOptions | None = N
     options = options or PlannerOptions()
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}; choose one of {', '.join(PLANNERS)}")
-    problem = make_problem(scene, start, goal)
+    problem = make_problem(scene, start, goal, start_overlap_tolerance=options.start_overlap_tolerance)
     search = make_search(problem, planner, options, t0=t0)
     result: SearchResult = search.solve()
     stats = dict(result.stats)
@@ -75,6 +78,7 @@ def plan(scene: Scene, planner: str = "ca3p", options: PlannerOptions | None = N
     the_plan = extract_path(problem, search.tree, result.goal_node, search.body, search.model.obstacle_names,
                             planner, options.seed)
     stats.update(plan_stats(the_plan, problem))
+    stats["start_shift_m"] = problem.resolution.shift if problem.resolution else 0.0
     stats["planning_time_s"] = time.perf_counter() - t0
     the_plan.stats = {k: v for k, v in stats.items() if not isinstance(v, dict)}
     the_plan.stats["rejections"] = stats.get("rejections", {})

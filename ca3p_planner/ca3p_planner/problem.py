@@ -3,7 +3,9 @@
 A :class:`PlanningProblem` holds the scene, the target's start and goal poses ``(x, y, theta)``
 in ``world`` (m, m, rad; the target's scene body frame) and the goal tolerance. :func:`make_problem`
 checks a request and raises :class:`ca3p_msgs_py.errors.PlanningError` with a :class:`PlanCode`
-and a message naming what is wrong.
+and a message naming what is wrong. A start whose target is up to ``start_overlap_tolerance`` inside fixed
+obstacles is not refused but resolved (:func:`resolve_start`): the problem starts at the nearest pose, by
+translation, that penetrates no fixed obstacle, with the target touching it.
 """
 
 from __future__ import annotations
@@ -16,6 +18,9 @@ from ca3p_msgs_py.errors import PlanCode, PlanningError
 from ca3p_msgs_py.geometry import penetration_depth
 from ca3p_msgs_py.scene import FIXED, Scene, Tolerance
 from ca3p_msgs_py.scene_io import target_placement_problem
+from ca3p_msgs_py.tolerances import FIXED_OVERLAP, START_OVERLAP
+
+from .collision import pad_polygons, sat_penetration
 
 #: Planner names accepted by :func:`ca3p_planner.planner.plan`.
 PLANNERS = ("ca3p", "ca3p-s", "rrtc")
@@ -25,6 +30,11 @@ PLANNERS = ("ca3p", "ca3p-s", "rrtc")
 #: (perception's noise is about 0.5 mm) then show a little overlap. Deeper overlap, or any overlap
 #: with a fixed obstacle, is an invalid start.
 START_CONTACT_TOLERANCE = 0.003
+
+#: m: the gap a resolved start leaves to the fixed obstacles it was pushed out of (touching, within round-off).
+RESOLVED_GAP = 1e-6
+#: Rounds of pushing out, one fixed obstacle after another (a target wedged between two blocks needs a few).
+RESOLVE_ROUNDS = 20
 
 #: Weights of the distance metric on ``(x, y, theta)``: m, m, m/rad (half the slider diagonal).
 METRIC_WEIGHTS = np.array([1.0, 1.0, 0.0695])
@@ -53,9 +63,12 @@ class PlannerOptions:
     goal_extend_steps: int = 60
     switch_penalty: float = 0.01
     switch_in_contact: bool = True
+    #: m: a start at most this far (by translation) from a pose clear of the fixed obstacles is planned from
+    #: that pose (:func:`resolve_start`); 0: any overlap with a fixed obstacle is an invalid start
+    start_overlap_tolerance: float = START_OVERLAP
 
     def __post_init__(self):
-        for name in ("time_limit", "goal_bias", "switch_penalty"):
+        for name in ("time_limit", "goal_bias", "switch_penalty", "start_overlap_tolerance"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"PlannerOptions.{name} must be a finite number >= 0, got {v!r}")
@@ -75,10 +88,74 @@ class PlanningProblem:
     start: tuple[float, float, float]
     goal: tuple[float, float, float]
     tolerance: Tolerance = field(default=None)  # type: ignore[assignment]
+    #: how the requested start was moved out of fixed obstacles (None: planned from it as asked)
+    resolution: StartResolution | None = None
 
     def goal_reached(self, pose) -> bool:
         """True when ``pose`` lies within the goal tolerance (angle wrapped)."""
         return self.tolerance.accepts(pose, self.goal)
+
+
+@dataclass(frozen=True)
+class StartResolution:
+    """A start moved out of fixed obstacles: ``requested`` and ``resolved`` poses (world, m/rad; same heading) and
+    the requested footprint's penetration depth (m) into each fixed obstacle it overlapped."""
+
+    requested: tuple[float, float, float]
+    resolved: tuple[float, float, float]
+    depths: dict[str, float]
+
+    @property
+    def shift(self) -> float:
+        """m the start was moved."""
+        return float(math.hypot(self.resolved[0] - self.requested[0], self.resolved[1] - self.requested[1]))
+
+    def describe(self) -> str:
+        into = ", ".join(f"{name!r} by {d * 1e3:.1f} mm" for name, d in self.depths.items())
+        return (f"the start {np.round(self.requested, 4).tolist()} overlapped the fixed obstacle(s) {into}: "
+                f"planned from {np.round(self.resolved, 4).tolist()}, {self.shift * 1e3:.1f} mm away, in contact")
+
+
+def resolve_start(scene: Scene, start, tolerance: float) -> tuple[tuple[float, float, float], dict[str, float]]:
+    """The nearest pose, by translation, at which the target's footprint penetrates no fixed obstacle.
+
+    ``start`` (x, y, theta) in world; returns ``(pose, depths)``: the pose (``start`` itself when it overlaps no
+    fixed obstacle) and the start footprint's penetration depth (m) into each fixed obstacle it overlapped. The
+    target is pushed out along the minimum-translation direction of each overlap in turn (separating-axis test)
+    until it touches them all (:data:`RESOLVED_GAP`). Raises ``INVALID_START`` when that takes a translation of
+    more than ``tolerance`` m, or does not settle (wedged).
+    """
+    start = tuple(float(v) for v in start)
+    fixed = [b for b in scene.obstacles if b.kind == FIXED]
+    if not fixed:
+        return start, {}
+    blocks = pad_polygons([b.polygon() for b in fixed])  # (M, K, 2)
+    poly0 = scene.target.polygon(start)
+
+    def depths_at(poly):  # depth (M,) of the footprint into each block, direction (M, 2) to move it out
+        return sat_penetration(blocks, np.broadcast_to(poly, (len(fixed), *poly.shape)))
+
+    d0, _ = depths_at(poly0)
+    over = {b.name: float(d) for b, d in zip(fixed, d0, strict=True) if d > FIXED_OVERLAP}
+    if not over:
+        return start, {}
+    offset = np.zeros(2)
+    for _ in range(RESOLVE_ROUNDS):
+        depth, direction = depths_at(poly0 + offset)
+        k = int(np.argmax(depth))
+        if depth[k] <= 0.0:
+            break
+        offset = offset + (float(depth[k]) + RESOLVED_GAP) * direction[k]
+    deepest = max(over, key=over.get)
+    depth, _ = depths_at(poly0 + offset)
+    shift = float(np.hypot(*offset))
+    if depth.max() > 0.0 or shift > tolerance:
+        how = (f"{shift * 1e3:.1f} mm from the nearest pose clear of it" if depth.max() <= 0.0
+               else "wedged: no translation clears it")
+        raise PlanningError(PlanCode.INVALID_START, f"start at {np.round(start, 4).tolist()} overlaps the fixed "
+                            f"obstacle {deepest!r} by {over[deepest] * 1e3:.1f} mm ({how}; more than the "
+                            f"start_overlap_tolerance of {tolerance * 1e3:.1f} mm)")
+    return (start[0] + float(offset[0]), start[1] + float(offset[1]), start[2]), over
 
 
 def _as_pose(value, what: str, code: PlanCode) -> tuple[float, float, float]:
@@ -93,16 +170,21 @@ def _as_pose(value, what: str, code: PlanCode) -> tuple[float, float, float]:
     return (float(arr[0]), float(arr[1]), float(arr[2]))
 
 
-def make_problem(scene: Scene, start=None, goal=None, tolerance: Tolerance | None = None) -> PlanningProblem:
+def make_problem(scene: Scene, start=None, goal=None, tolerance: Tolerance | None = None,
+                 start_overlap_tolerance: float = START_OVERLAP) -> PlanningProblem:
     """Build and check a planning problem; ``start``/``goal`` default to the scene's target and goal poses.
 
+    A start up to ``start_overlap_tolerance`` m inside fixed obstacles is resolved to the nearest pose clear of
+    them (:func:`resolve_start`; the problem's ``start`` is that pose, its ``resolution`` says how it moved).
     Raises :class:`PlanningError` with ``INVALID_START`` (start not finite, target footprint outside the
-    workspace, overlapping a fixed obstacle, or a movable one by more than :data:`START_CONTACT_TOLERANCE`:
-    touching a movable obstacle is a valid start) or ``INVALID_GOAL`` (goal not finite, outside the workspace, or
-    overlapping a fixed obstacle).
+    workspace, deeper inside a fixed obstacle, or overlapping a movable one by more than
+    :data:`START_CONTACT_TOLERANCE`: touching a movable obstacle is a valid start) or ``INVALID_GOAL`` (goal not
+    finite, outside the workspace, or overlapping a fixed obstacle).
     """
-    start = _as_pose(scene.target.pose if start is None else start, "start", PlanCode.INVALID_START)
+    requested = _as_pose(scene.target.pose if start is None else start, "start", PlanCode.INVALID_START)
     goal = _as_pose(scene.goal.pose if goal is None else goal, "goal", PlanCode.INVALID_GOAL)
+    start, depths = resolve_start(scene, requested, start_overlap_tolerance)
+    resolution = StartResolution(requested, start, depths) if depths else None
     problem = target_placement_problem(scene, start, fixed_only=True)
     if problem:
         raise PlanningError(PlanCode.INVALID_START, f"start {problem}")
@@ -121,4 +203,4 @@ def make_problem(scene: Scene, start=None, goal=None, tolerance: Tolerance | Non
         raise PlanningError(PlanCode.INVALID_GOAL, f"goal tolerance must be positive, got {tol}")
     # the planners work on the scene with the target at the start
     scene = scene.with_poses({scene.target.name: start}).with_goal_pose(goal)
-    return PlanningProblem(scene=scene, start=start, goal=goal, tolerance=tol)
+    return PlanningProblem(scene=scene, start=start, goal=goal, tolerance=tol, resolution=resolution)

@@ -57,6 +57,10 @@ class ServiceSettings:
     #: near the edge carried it there) is planned in a workspace grown just enough to hold it and the rod
     #: behind it (:func:`grown_workspace`); 0: refused, and no growth
     start_workspace_tolerance: float = 0.05
+    #: m: a start whose target is at most this far (by translation) inside fixed obstacles is planned from the
+    #: nearest pose clear of them, touching them (perception's noise, or a target really pressed against a block);
+    #: deeper is an invalid start (:func:`~ca3p_planner.problem.resolve_start`)
+    start_overlap_tolerance: float = PlannerOptions.start_overlap_tolerance
 
     def __post_init__(self):
         if self.planner not in PLANNERS:
@@ -206,10 +210,14 @@ class PlanningService:
                                               f"{np.round(grown.workspace_y, 4).tolist()})")
             scene = grown
             tol = self.tolerance(request_tolerance)
-            make_problem(scene, start, goal, tol)  # fail fast, in this process, on invalid input
             s = self.settings
+            # fail fast, in this process, on invalid input
+            problem = make_problem(scene, start, goal, tol, start_overlap_tolerance=s.start_overlap_tolerance)
+            if problem.resolution is not None:
+                note += f" ({problem.resolution.describe()})"
             options = PlannerOptions(time_limit=s.time_limit_s, max_nodes=s.max_nodes, switch_penalty=s.switch_penalty,
-                                     switch_in_contact=s.switch_in_contact, seed=request_seed(s.seed, request_id))
+                                     switch_in_contact=s.switch_in_contact, seed=request_seed(s.seed, request_id),
+                                     start_overlap_tolerance=s.start_overlap_tolerance)
             result = self._submit(scene, s.planner, options, start, goal, tol)
             if result.plan is None:
                 if result.code is PlanCode.TIMEOUT:

@@ -14,7 +14,8 @@ Violation kinds (stable strings; ``step`` is the index of the step whose input o
   (fixed obstacles may be left out), no steps, non-zero inputs on the last step.
 - ``wrong_scene``: the plan names another scene.
 - ``start_mismatch``: the first step's target / movable obstacle poses differ from the scene's
-  (> 1 mm / 0.01 rad).
+  (> 1 mm / 0.01 rad); where the scene's target overlaps a fixed obstacle, the target may start up to
+  ``start_overlap`` (default ``ca3p_msgs_py.tolerances.START_OVERLAP``, 5 mm) + 1 mm away, moved out of it.
 - ``goal_not_reached``: the last pose is outside ``goal.tolerance``.
 - ``fixed_contact``: the target overlaps a fixed obstacle by > 1e-4 m, at a step or at one of 8
   intermediate poses (linear interpolation) between steps.
@@ -63,6 +64,7 @@ from pathlib import Path
 from ca3p_msgs_py.plan import PLAN_FORMAT, Plan
 from ca3p_msgs_py.scene import Scene
 from ca3p_msgs_py.scene_io import load_scene
+from ca3p_msgs_py.tolerances import START_OVERLAP
 
 from .validation.checks import PlanChecker, Violation
 
@@ -139,9 +141,11 @@ def _structure_problems(d: dict, scene: Scene) -> tuple[list[Violation], Plan | 
     return bad, (None if bad else plan)
 
 
-def validate_plan(plan: Plan | dict, scene: Scene, switch_in_contact: bool = True) -> ValidationReport:
+def validate_plan(plan: Plan | dict, scene: Scene, switch_in_contact: bool = True,
+                  start_overlap: float = START_OVERLAP) -> ValidationReport:
     """Check ``plan`` against ``scene`` with the independent step model; never raises on a bad plan.
-    ``switch_in_contact=False``: face switches while the target touches an obstacle are violations."""
+    ``switch_in_contact=False``: face switches while the target touches an obstacle are violations.
+    ``start_overlap`` (m): how far the plan may start from a scene target that overlaps a fixed obstacle."""
     d = plan.to_dict() if isinstance(plan, Plan) else plan
     problems, parsed = _structure_problems(d, scene)
     info = {"scene": str(d.get("scene", "")) if isinstance(d, dict) else "",
@@ -149,7 +153,7 @@ def validate_plan(plan: Plan | dict, scene: Scene, switch_in_contact: bool = Tru
             "steps": len(parsed.steps) if parsed else 0}
     if parsed is None:
         return _report(problems, **info)
-    return _report(PlanChecker(parsed, scene, switch_in_contact).run(), **info)
+    return _report(PlanChecker(parsed, scene, switch_in_contact, start_overlap).run(), **info)
 
 
 def validate_file(plan_path: str | Path, scene: Scene | str | Path, switch_in_contact: bool = True) -> ValidationReport:

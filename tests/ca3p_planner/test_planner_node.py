@@ -249,8 +249,8 @@ def test_a_start_touching_a_movable_obstacle_is_valid_but_deep_overlap_or_a_fixe
         make_problem(scene, (0.25, 0.18 + START_CONTACT_TOLERANCE + 0.002, half))
     assert info.value.code is PlanCode.INVALID_START and "box_2" in info.value.message and "mm" in info.value.message
     fixed = load_scene("paper_scene1")  # the hexagon at (0.25, 0.3) is fixed; its lower edge is at y 0.248
-    with pytest.raises(PlanningError) as info:
-        make_problem(fixed, (0.25, 0.3 - 0.051962 - 0.035 + 0.001, half))
+    with pytest.raises(PlanningError) as info:  # with no start_overlap_tolerance (test_start_overlap.py: with it)
+        make_problem(fixed, (0.25, 0.3 - 0.051962 - 0.035 + 0.001, half), start_overlap_tolerance=0.0)
     assert info.value.code is PlanCode.INVALID_START and "hexagon" in info.value.message
 
 

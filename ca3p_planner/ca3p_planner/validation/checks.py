@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from ca3p_msgs_py.tolerances import FIXED_OVERLAP, ROD_OVERLAP, pair_overlap
+from ca3p_msgs_py.tolerances import FIXED_OVERLAP, ROD_OVERLAP, START_OVERLAP, pair_overlap
 
 from . import geometry as g
 from .model import CONTACT_GAP, ModelBody, Prediction, StepInput, bodies_from_scene, pose_error, predict_step
@@ -42,9 +42,10 @@ class Violation:
 class PlanChecker:
     """Runs every check of a structurally sound plan (``ca3p_msgs_py.plan.Plan``) against ``scene``."""
 
-    def __init__(self, plan, scene, switch_in_contact: bool = True):
+    def __init__(self, plan, scene, switch_in_contact: bool = True, start_overlap: float = START_OVERLAP):
         self.plan, self.scene = plan, scene
         self.switch_in_contact = bool(switch_in_contact)
+        self.start_overlap = float(start_overlap)
         self.steps = plan.steps
         self.bodies: list[ModelBody] = bodies_from_scene(scene)
         self.names = [b.name for b in scene.obstacles]
@@ -91,7 +92,7 @@ class PlanChecker:
     def check_start(self) -> None:
         poses = self.poses_at(0)
         dp, da = pose_error(poses[0], self.scene.target.pose)
-        if dp > START_POS or da > START_ANG:
+        if (dp > START_POS or da > START_ANG) and not self._start_moved_out_of_fixed(dp, da):
             self.add(0, "start_mismatch", f"target starts at {np.round(poses[0], 4).tolist()}, the scene has it "
                      f"at {list(self.scene.target.pose)}")
         for b in self.scene.movable_obstacles:
@@ -108,6 +109,16 @@ class PlanChecker:
                 if dp > MOVED_POS or da > MOVED_ANG:
                     self.add(k, "obstacle_jump", f"fixed obstacle {b.name!r} recorded at "
                              f"{np.round(st.obstacles[b.name], 4).tolist()}, not its scene pose", key=b.name)
+
+    def _start_moved_out_of_fixed(self, dp: float, da: float) -> bool:
+        """True when the scene's target overlaps a fixed obstacle and the plan starts at most ``start_overlap`` m
+        (translation only) from it: a start moved out of the block (whether the plan's start is clear of it is
+        the ``fixed_contact`` check of step 0)."""
+        if dp > self.start_overlap + START_POS or da > START_ANG:
+            return False
+        target = self.bodies[0].polygon(self.scene.target.pose)
+        return any(g.penetration(target, b.polygon(b_scene.pose)) > FIXED_OVERLAP
+                   for b, b_scene in zip(self.bodies[1:], self.scene.obstacles, strict=True) if b.fixed)
 
     def check_goal(self) -> None:
         last = self.steps[-1].pose
