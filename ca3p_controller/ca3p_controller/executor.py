@@ -105,7 +105,9 @@ class ExecutorConfig:
     #: next segment (or the goal check) as it would be mid-push
     stall_time: float = 1.0
     stall_speed: float = 5e-4  #: m/s in the plane; slower commands count as holding still
-    start_position_tolerance: float = 0.02  #: m, plan start vs current target pose
+    #: m, plan start vs current target pose; well above the planner's START_OVERLAP (5 mm: a start pushed out of a
+    #: fixed block), so such a plan is executed
+    start_position_tolerance: float = 0.02
     start_angle_tolerance: float = 0.3  #: rad
     mpc: MPCConfig = field(default_factory=MPCConfig)
 

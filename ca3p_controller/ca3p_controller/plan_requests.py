@@ -1,5 +1,7 @@
 """The /plan requests of a run: when the next one may go out, its number, whether its answer came in time, and
-the plan the answer named (the only control sequence the run executes). Pure; times are sim seconds."""
+the plan the answer named (the only control sequence the run executes). After a refused request the next one
+waits for a target measurement newer than the refused one went out: asking again from the very state the planner
+just refused would only be refused again. Pure; times are sim seconds."""
 
 from __future__ import annotations
 
@@ -18,20 +20,31 @@ class PlanRequests:
     answered_at: float = 0.0  #: sim s the latest accepted answer came
     expected_plan_id: int | None = None  #: the plan id the latest accepted answer named
     failures: int = 0  #: failed /plan answers (empty paths, timeouts) in this run
+    last_sent_at: float | None = None  #: sim s the latest request went out (answered or not)
+    #: sim s: after a refused request, the next one waits for a target measurement newer than this (the refused
+    #: request's send time); None: no such wait
+    fresh_after: float | None = None
 
     def new_run(self) -> None:
         """Forget the previous run's plan, failures, retry delay and outstanding request (the numbering goes on)."""
         self.expected_plan_id, self.failures = None, 0
-        self.not_before, self.sent_at = float("-inf"), None
+        self.not_before, self.sent_at, self.fresh_after = float("-inf"), None, None
 
-    def due(self, t: float) -> bool:
-        """True when a request is to go out at sim time ``t``."""
-        return self.pending and t >= self.not_before
+    def due(self, t: float, target_stamp: float | None = None, fresh_wait: float = float("inf")) -> bool:
+        """True when a request is to go out at sim time ``t``: one is pending, the retry delay has passed and, after
+        a refused request, the newest target measurement (``target_stamp``, sim s; None: none yet) is newer than
+        the refused request, or ``fresh_wait`` s have passed since the retry delay without one (then the planner
+        judges the scene's staleness itself)."""
+        if not (self.pending and t >= self.not_before):
+            return False
+        if self.fresh_after is None or (target_stamp is not None and target_stamp > self.fresh_after):
+            return True
+        return t >= self.not_before + fresh_wait
 
     def send(self, t: float) -> int:
         """A request goes out at sim time ``t``: its number."""
         self.request_id += 1
-        self.pending, self.sent_at = False, float(t)
+        self.pending, self.sent_at, self.last_sent_at, self.fresh_after = False, float(t), float(t), None
         return self.request_id
 
     def take_answer(self, request_id: int | None) -> bool:
@@ -63,8 +76,10 @@ class PlanRequests:
         return self.failures
 
     def retry(self, t: float, delay: float) -> None:
-        """Ask again, not before ``delay`` s after sim time ``t``."""
+        """The latest request was refused: ask again, not before ``delay`` s after sim time ``t``, and not before a
+        target measurement newer than the refused request has come (:meth:`due`)."""
         self.pending, self.not_before = True, float(t) + delay
+        self.fresh_after = self.last_sent_at
 
     def cancel(self) -> None:
         """No request is to go out and none is awaited."""

@@ -21,7 +21,9 @@ marker from the camera (the usual reason for a stale target: the rod pushes on t
 the target), moves it level to a spot from which it hides nothing
 (:func:`~ca3p_controller.rod_motion.view_clearing_waypoints`), then waits until a target measurement
 taken after that arrives (at most ``view_wait_s``), so that the plan starts from a fresh pose and
-the planner's own staleness check passes.
+the planner's own staleness check passes. A refused request (an empty path) is never repeated from the same
+state: the next one waits for a target measurement newer than the refused request (at most ``view_wait_s``) and,
+with ``clear_view``, clears the view again first.
 
 A run succeeds when the executed plan ends (rod retreated) with the target within ``goal_tolerance``;
 a fresh measurement within ``goal_stop_fraction`` of it while pushing ends the plan there (retreat,
@@ -169,11 +171,16 @@ class RunSupervisor:
         self.state = RunState.WAITING_PLAN
 
     def _plan_failed(self, t: float, message: str) -> None:
+        """A /plan request was refused (an empty path: invalid start, timeout, stale scene, ...) or got no answer.
+        The next one does not go out from the same state: it waits for a target measurement newer than the refused
+        request and, with ``clear_view``, first takes the rod up and out of the camera's view again."""
         failures = self.requests.failed()
         if failures >= self.cfg.max_plan_failures:
             return self._finish(RunState.FAILED, "planning_failed", f"{failures} plan requests failed: {message}")
         self.message = f"plan request failed ({message}); asking again"
         self.requests.retry(t, self.cfg.retry_delay_s)
+        if self.cfg.clear_view:
+            self._ask_for_plan()  # clearing first; the request it then makes still waits for the retry delay
 
     def on_control_sequence(self, plan: Plan, t: float, target_pose, rod) -> bool:
         """A control sequence arrived; executes it when it is the plan asked for. True if accepted.
@@ -267,7 +274,7 @@ class RunSupervisor:
                 self.message = f"rod pose not measured for {t - rod_stamp:.2f} s: pusher stopped"
                 return out
             return self._tick_clearing(t, np.asarray(rod, float), out)
-        if self.requests.due(t):
+        if self._request_due(t):
             return self._send_request(t, out)
         if self.state is RunState.PLANNING and self.requests.timed_out(t, self.cfg.plan_timeout_s):
             self._plan_failed(t, f"no /plan answer within {self.cfg.plan_timeout_s} s")
@@ -305,7 +312,7 @@ class RunSupervisor:
             self.message = f"target not measured {age}: pusher stopped"
         else:
             out.velocity = np.asarray(cmd.velocity, float)
-        if self.requests.due(t):
+        if self._request_due(t):
             return self._send_request(t, out)
         return out
 
@@ -349,7 +356,7 @@ class RunSupervisor:
             self.state, self.requests.pending = RunState.PLANNING, True
             self.message = "planning" if fresh else (f"no fresh target pose within {cfg.view_wait_s} s; "
                                                      "planning anyway")
-            if self.requests.due(t):
+            if self._request_due(t):
                 return self._send_request(t, out)
         return out
 
@@ -376,6 +383,12 @@ class RunSupervisor:
         self._clear_done = None
         self.message = f"no fresh target pose within {cfg.view_wait_s} s: moving the rod behind the target"
         return True
+
+    def _request_due(self, t: float) -> bool:
+        """A request is to go out now (:meth:`PlanRequests.due`; after a refusal, waiting at most ``view_wait_s``
+        for a target measurement newer than the refused request)."""
+        stamp = self.last_target.stamp if self.last_target is not None else None
+        return self.requests.due(t, stamp, self.cfg.view_wait_s)
 
     def _send_request(self, t: float, out: Tick) -> Tick:
         out.request_plan, out.request_id = True, self.requests.send(t)

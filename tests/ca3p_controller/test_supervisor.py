@@ -145,6 +145,60 @@ def test_failed_plan_requests_are_bounded_and_retried_after_a_delay():
     assert not any(loop.tick().request_plan for _ in range(30))
 
 
+REFUSED = "invalid_start: start at [0.1734, 0.4164, 0.2899] overlaps the fixed obstacle 'cube_2' by 8.0 mm"
+
+
+def test_after_a_refused_request_the_next_waits_for_a_target_measurement_newer_than_the_refused_one():
+    """The seed-20 dead end: five replans refused from one unchanged state. The next request waits for a fresh
+    target pose (past the retry delay), and asks anyway only ``view_wait_s`` after that with none coming."""
+    cfg = _config(retry_delay_s=0.2, view_wait_s=2.0)
+    loop = _started(cfg)
+    t_refused = loop.t - DT  # the request went out at the previous tick
+    loop.camera_on = False  # no new frame: the state the planner refused is all there is
+    loop.sup.on_plan_answer(None, loop.t, REFUSED, request_id=loop.requests[-1])
+    for _ in range(int(1.0 / DT)):  # well past the retry delay
+        assert not loop.tick().request_plan
+    assert (loop.sup.last_target is None or loop.sup.last_target.stamp <= t_refused) and loop.requests == [1]
+    loop.camera_on = True
+    loop.run_until(lambda o: o.request_plan, 1.0)
+    assert loop.requests == [1, 2] and loop.sup.last_target.stamp > t_refused
+
+    loop.camera_on = False  # refused again, and the camera stays blind: ask anyway after the fresh wait
+    t_refused = loop.t - DT
+    loop.sup.on_plan_answer(None, loop.t, REFUSED, request_id=loop.requests[-1])
+    loop.run_until(lambda o: o.request_plan, cfg.retry_delay_s + cfg.view_wait_s + 0.5)
+    assert loop.t - DT - t_refused >= cfg.retry_delay_s + cfg.view_wait_s - DT - 1e-9
+    assert loop.sup.plan_failures == 2 and loop.requests == [1, 2, 3]
+
+
+def test_after_a_refused_request_the_rod_backs_off_and_the_view_is_cleared_before_asking_again():
+    cfg = _config(clear_view=True, camera_position=CAMERA, marker_height=HEIGHT, retry_delay_s=0.2,
+                  workspace=((0.0, 0.5), (0.0, 0.5)))
+    loop = Loop(_plan(), cfg)
+    loop.sup.set_goal(loop.plan.steps[-1].pose, loop.t)
+    loop.run_until(lambda o: o.request_plan, 10.0)
+    loop.plant.rod[2] = 0.02  # the rod came down next to the target meanwhile (a pressed-on target, say)
+    t_refused = loop.t - DT
+    loop.sup.on_plan_answer(None, loop.t, REFUSED, request_id=loop.requests[-1])
+    assert loop.sup.state is RunState.CLEARING
+    heights = []
+    out = loop.run_until(lambda o: heights.append(loop.plant.rod[2]) or o.request_plan, 10.0)
+    assert out.request_plan and loop.requests == [1, 2]
+    assert max(heights) >= HEIGHT + cfg.executor.clearance - 1e-3  # lifted off the bodies before asking again
+    assert loop.sup.last_target.stamp > t_refused and loop.sup.last_target.stamp >= loop.sup._clear_done
+
+
+def test_a_plan_whose_start_was_moved_out_of_a_fixed_block_is_executed():
+    """The planner plans a start up to START_OVERLAP inside a fixed block from the pose clear of it: the plan's
+    start is that far from the controller's estimate, and the controller takes it."""
+    from ca3p_msgs_py.tolerances import START_OVERLAP
+    loop = _started()
+    p0 = np.asarray(loop.plan.steps[0].pose, float)
+    loop.plant.x[:2] -= (START_OVERLAP, 0.0)  # the estimate: 5 mm inside the block (a translation)
+    assert np.hypot(*(loop.plant.pose[:2] - p0[:2])) == pytest.approx(START_OVERLAP)
+    assert loop.answer() and loop.sup.state is RunState.EXECUTING
+
+
 def test_a_request_that_gets_no_answer_times_out_and_counts_as_a_failure():
     loop = _started(_config(plan_timeout_s=0.5, retry_delay_s=0.0))
     loop.run_until(lambda o: o.request_plan, 1.0)
