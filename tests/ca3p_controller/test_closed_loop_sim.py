@@ -1,28 +1,35 @@
-"""Closed loop in pybullet, in-process, no ROS: SimWorld + PlanExecutor on real planner output.
+"""Closed loop in pybullet, in-process, no ROS: SimWorld + PlanExecutor on real planner output, and whole runs.
 
 The controller ticks at 25 Hz of sim time; the "camera" is the ground truth (``world.body_poses()``)
 sampled at 12.5 Hz and delivered one frame late (stamp = capture time, as the perception node stamps
 its images); the rod tip is read each tick (the arm's joint encoders). Nothing is rendered. Tracking
 and clearances are measured on the ground truth, not on the controller's own estimate; every command
 of a run is recorded and checked against the speed limits.
+
+A whole run (:func:`closed_loop`) is the loop of the nodes without their processes: the supervisor (goal,
+clearing, /plan requests, refusals, replans, the executor) on the same clock and camera, a request served at once
+by the planning service (its real worker process; the sim waits while it plans), with the perception error each
+test names; judged on the ground truth.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pytest
 from ca3p_controller.executor import ExecutorConfig, Measurement, Phase, PlanExecutor
 from ca3p_controller.retime import segments_from_plan
-from ca3p_controller.supervisor import Frame
+from ca3p_controller.supervisor import Frame, RunState, RunSupervisor, SupervisorConfig
+from ca3p_msgs_py.errors import PlanCode
 from ca3p_msgs_py.geometry import wrap_angle
 from ca3p_msgs_py.plan import Plan
 from ca3p_msgs_py.scene_io import load_scene
-from ca3p_planner.collision import disc_polygon_distance
+from ca3p_planner.collision import disc_polygon_distance, sat_penetration
 from ca3p_planner.mechanics import ROD_RADIUS, PushedBody
 from ca3p_planner.planner import plan as make_plan
 from ca3p_planner.problem import PlannerOptions
+from ca3p_planner.service import PlanningService, ServiceSettings
 from ca3p_sim.world import SimWorld
 
 pytestmark = pytest.mark.slow
@@ -170,3 +177,101 @@ def test_a_face_switch_touches_no_other_body():
                   for k in switch if k.rod[2] < target.height + 0.001)
     print(f"switch {switch[0].t:.2f}..{switch[-1].t:.2f} s sim, rod z {z.min():.3f}..{z.max():.3f} m, "
           f"closest approach to the target while low {closest * 1e3:.1f} mm")
+
+
+@dataclass
+class Run:
+    """What a closed-loop run did: its result, the /plan answers (code, message), the final ground truth."""
+
+    result: str
+    message: str
+    answers: list = field(default_factory=list)
+    truth: dict = field(default_factory=dict)
+    sim_time: float = 0.0
+
+
+def closed_loop(scene, perceive, t_max: float, seed: int = 0) -> Run:
+    """Run ``scene`` (its poses are the ground truth at the start) to its goal; ``perceive(truth) -> target pose``
+    is the camera's view of the target from the ground-truth poses. Ends at the run's end or ``t_max`` sim s."""
+    body = PushedBody.target_of(scene)
+    target = scene.target.name
+    tol = scene.goal.execution_tolerance
+    cfg = SupervisorConfig(workspace=(tuple(scene.workspace_x), tuple(scene.workspace_y)),
+                           marker_height=scene.target.height, goal_tolerance=(tol.position, tol.angle),
+                           executor=ExecutorConfig(control_period=CONTROL_PERIOD))
+    sup = RunSupervisor(body, max(b.height for b in scene.bodies), cfg)
+    service = PlanningService(scene, ServiceSettings(seed=seed, time_limit_s=30.0))
+    run = Run("", "")
+    try:
+        with SimWorld(scene, renderer="tiny") as w:
+            w.advance(0.1)
+            sup.set_goal(scene.goal.pose, w.time)
+            next_cam, in_flight, last_stamp = w.time, None, None
+            t_end = w.time + t_max
+            while w.time < t_end and sup.state not in (RunState.SUCCEEDED, RunState.FAILED):
+                t = w.time
+                frames, obstacles = [], {}
+                if t + 1e-9 >= next_cam:  # capture now; deliver the previous capture (one frame of latency)
+                    if in_flight is not None:
+                        frames, obstacles = [in_flight[0]], in_flight[1]
+                        poses = {target: in_flight[0].pose, **obstacles}
+                        service.update(poses, {n: in_flight[0].stamp for n in poses})
+                        last_stamp = in_flight[0].stamp
+                    truth = w.body_poses()
+                    in_flight = (Frame(t, tuple(perceive(truth))), {n: q for n, q in truth.items() if n != target})
+                    next_cam += CAMERA_PERIOD
+                rod = w.rod_tip()
+                out = sup.tick(t, rod, frames, obstacles, last_stamp, t)
+                if out.request_plan:
+                    outcome = service.handle(out.request_id, None, scene.goal.pose, 0.0, now_s=t)
+                    run.answers.append((outcome.code, outcome.message))
+                    plan = outcome.result.plan if outcome.result is not None else None
+                    sup.on_plan_answer(None if plan is None else plan.plan_id, t, outcome.message, out.request_id)
+                    if plan is not None:
+                        sup.on_control_sequence(plan, t, sup.last_target.pose, rod)
+                w.set_pusher_velocity(out.velocity)
+                t_next = t + CONTROL_PERIOD
+                while w.time + 0.5 * w.dt < t_next:
+                    w.step()
+            w.set_pusher_velocity(np.zeros(3))
+            w.advance(0.5)  # the bodies come to rest
+            run.truth, run.sim_time = w.body_poses(), w.time
+    finally:
+        service.close()
+    run.result, run.message = sup.result, sup.message
+    return run
+
+
+#: ground truth at the end of the failed run (paper_scene3, seed 20), x, y, theta; the fixed bodies as in the file
+FAILED_RUN_END = {"target": (0.1763, 0.4173, 0.2899), "cube_3": (0.3064, 0.5015, -0.163),
+                  "cube_4": (0.4023, 0.1082, -0.4105)}
+
+
+def test_a_target_pressed_against_a_fixed_block_and_seen_3mm_inside_it_is_retrieved():
+    """Issue 21, closed-loop test (a): the state every replan of the failed run was refused from (``invalid_start:
+    ... overlaps the fixed obstacle 'cube_2'``, five in a row, 81 mm from the goal). The camera sees the target
+    3 mm inside cube_2 for as long as it touches the block (within 1 mm), and the truth once it is away."""
+    scene = load_scene("paper_scene3").with_poses(FAILED_RUN_END)
+    block = scene.body("cube_2").polygon()
+    seen_into = 0.003
+
+    def perceive(truth):
+        pose = np.asarray(truth["target"], float)
+        gap_neg, out = sat_penetration(block, scene.target.polygon(pose))  # depth (< 0: apart), direction out
+        if gap_neg < -0.001:
+            return pose
+        return pose - np.r_[(seen_into - gap_neg) * out, 0.0]
+
+    run = closed_loop(scene, perceive, t_max=90.0, seed=0)
+    print(f"{run.result}: {run.message}; {run.sim_time:.1f} sim s; answers: "
+          + "; ".join(f"{c.value}: {m}" for c, m in run.answers))
+    first_code, first_message = run.answers[0]
+    assert first_code is PlanCode.OK and "overlapped the fixed obstacle(s) 'cube_2' by 3.0 mm" in first_message, (
+        run.answers[0])
+    assert not any(c is PlanCode.INVALID_START for c, _ in run.answers), run.answers
+    assert run.result == "success", f"{run.result}: {run.message}"
+    final, goal = np.asarray(run.truth["target"]), np.asarray(scene.goal.pose)
+    dp, da = float(np.hypot(*(final[:2] - goal[:2]))), abs(float(wrap_angle(final[2] - goal[2])))
+    tol = scene.goal.execution_tolerance
+    print(f"final (ground truth) {final.round(4).tolist()}: {dp * 1e3:.1f} mm, {np.degrees(da):.1f} deg from the goal")
+    assert dp <= tol.position and da <= tol.angle, (dp, da)
