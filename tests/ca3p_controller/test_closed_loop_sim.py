@@ -262,7 +262,7 @@ def test_a_target_pressed_against_a_fixed_block_and_seen_3mm_inside_it_is_retrie
             return pose
         return pose - np.r_[(seen_into - gap_neg) * out, 0.0]
 
-    run = closed_loop(scene, perceive, t_max=90.0, seed=0)
+    run = closed_loop(scene, perceive, t_max=150.0, seed=0)  # the sweep's budget of a run (issue 21)
     print(f"{run.result}: {run.message}; {run.sim_time:.1f} sim s; answers: "
           + "; ".join(f"{c.value}: {m}" for c, m in run.answers))
     first_code, first_message = run.answers[0]
