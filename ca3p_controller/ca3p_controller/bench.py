@@ -23,9 +23,9 @@ from dataclasses import dataclass, field, replace  # noqa: E402
 
 import numpy as np  # noqa: E402
 from ca3p_msgs_py.geometry import wrap_angle  # noqa: E402
+from ca3p_msgs_py.mechanics import PushedBody  # noqa: E402
 from ca3p_msgs_py.plan import Plan  # noqa: E402
 from ca3p_msgs_py.scene_io import load_scene  # noqa: E402
-from ca3p_planner.mechanics import PushedBody  # noqa: E402
 
 from .executor import ExecutorConfig, Measurement, Phase, PlanExecutor  # noqa: E402
 from .plant import BenchPlant, PlantConfig  # noqa: E402

@@ -3,7 +3,7 @@
 The estimate is the target's scene body-frame pose in ``world`` plus the contact offset, which is
 **measured from the rod tip**: the rod axis (known from the arm) projected onto the face, in the body frame
 of the estimated pose (:func:`face_coordinates`). Between camera frames the pose is propagated with the
-MPC's model (:mod:`ca3p_planner.mechanics`): the rod's actual displacement, inverted into an input with
+MPC's model (:mod:`ca3p_msgs_py.mechanics`): the rod's actual displacement, inverted into an input with
 :meth:`PushedBody.input_for_pusher_velocity`, moves the body (only while the rod touches the face). A
 camera frame stamped ``t_m`` (capture time, in the past by the latency) is blended into the estimate at
 ``t_m`` (re-propagated from history) and then propagated forward to now through the rod history.
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from ca3p_msgs_py.geometry import wrap_angle
-from ca3p_planner.mechanics import ROD_RADIUS, PushedBody
+from ca3p_msgs_py.mechanics import ROD_RADIUS, PushedBody
 
 
 def face_coordinates(body: PushedBody, centroid_pose, point_xy):

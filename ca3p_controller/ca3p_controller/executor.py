@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from ca3p_msgs_py.geometry import transform, wrap_angle
+from ca3p_msgs_py.mechanics import ROD_RADIUS, PushedBody
 from ca3p_msgs_py.plan import Plan
-from ca3p_planner.mechanics import ROD_RADIUS, PushedBody
 
 from .estimator import StateEstimator
 from .execution_types import Command, Failure, Measurement, Phase

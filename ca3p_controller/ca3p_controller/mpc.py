@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import osqp
 from ca3p_msgs_py.geometry import wrap_angle
-from ca3p_planner.mechanics import F_MAX, SLIDE_RATE_MAX, PushedBody
+from ca3p_msgs_py.mechanics import F_MAX, SLIDE_RATE_MAX, PushedBody
 
 from .mpc_model import NU, NX, linearise
 from .mpc_problem import MODES, MPCProblem

@@ -2,17 +2,17 @@
 the rod velocity that realises an input.
 
 State ``x = (X, Y, theta, s)``: the target's **centroid-frame** pose in ``world`` (m, m, rad; see
-:meth:`ca3p_planner.mechanics.PushedBody.centroid_pose`) and the contact offset ``s`` on the pushed face
+:meth:`ca3p_msgs_py.mechanics.PushedBody.centroid_pose`) and the contact offset ``s`` on the pushed face
 (m, from the face midpoint along its tangent). Input ``u = (f_n, f_t, slide_rate)`` (normalised forces in
 m/s, and ds/dt in m/s), as in docs/step_model.md. Dynamics (the suite's one model,
-:mod:`ca3p_planner.mechanics`): ``X' = R(theta) A J_c(s)^T f``, ``s' = slide_rate``; discretised with one
+:mod:`ca3p_msgs_py.mechanics`): ``X' = R(theta) A J_c(s)^T f``, ``s' = slide_rate``; discretised with one
 explicit Euler step of ``dt``. Pure numpy, no ROS.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from ca3p_planner.mechanics import PushedBody
+from ca3p_msgs_py.mechanics import PushedBody
 
 NX, NU = 4, 3  #: state (X, Y, theta, s) and input (f_n, f_t, slide_rate) sizes
 

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import scipy.sparse as sp
 from ca3p_msgs_py.geometry import wrap_angle
-from ca3p_planner.mechanics import PushedBody
+from ca3p_msgs_py.mechanics import PushedBody
 
 from .mpc_model import NU, NX
 

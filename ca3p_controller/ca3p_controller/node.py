@@ -31,12 +31,12 @@ from ca3p_msgs_py.codecs.pose import planar_from_pose_stamped
 from ca3p_msgs_py.codecs.scene_markers import markers_to_scene
 from ca3p_msgs_py.codecs.time import time_to_ns
 from ca3p_msgs_py.errors import CodecError, SceneError
+from ca3p_msgs_py.mechanics import PushedBody
 from ca3p_msgs_py.ros.parameters import declare_table
 from ca3p_msgs_py.ros.qos import LATCHED_QOS, qos_for
 from ca3p_msgs_py.ros.spin import run_node
 from ca3p_msgs_py.scene_io import load_scene
 from ca3p_msgs_py.tabletop import load_tabletop
-from ca3p_planner.mechanics import PushedBody
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.srv import GetPlan

@@ -14,8 +14,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from ca3p_msgs_py.geometry import wrap_angle
+from ca3p_msgs_py.mechanics import PushedBody
 from ca3p_msgs_py.plan import Plan
-from ca3p_planner.mechanics import PushedBody
 
 if TYPE_CHECKING:  # only for the annotation: executor imports this module
     from .executor import ExecutorConfig

@@ -1,6 +1,6 @@
 """Bench plant: a pushed box that is NOT the MPC's own model, with a camera that is late and noisy.
 
-The plant uses the suite's mechanics (:class:`ca3p_planner.mechanics.PushedBody`) with **perturbed
+The plant uses the suite's mechanics (:class:`ca3p_msgs_py.mechanics.PushedBody`) with **perturbed
 parameters** (``mu`` and ``c`` scaled, default 0.8 and 1.2), driven by the **rod velocity** the controller
 commands (world, m/s; z lifts the rod). In contact, the rod velocity is inverted into an input with
 :meth:`PushedBody.input_for_pusher_velocity` of the true body (sticking or sliding by its own cone);
@@ -18,7 +18,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from ca3p_planner.mechanics import ROD_RADIUS, PushedBody
+from ca3p_msgs_py.mechanics import ROD_RADIUS, PushedBody
 
 from .estimator import face_coordinates
 

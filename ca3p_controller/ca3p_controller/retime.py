@@ -14,8 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from ca3p_msgs_py.mechanics import STEP_TIME, PushedBody
 from ca3p_msgs_py.plan import Plan, PlanStep
-from ca3p_planner.mechanics import STEP_TIME, PushedBody
 
 #: Rod speeds below this (m/s) count as "no motion": such a step keeps its plan duration and zero input.
 _MIN_SPEED = 1e-9

@@ -5,7 +5,7 @@ numpy, no ROS."""
 from __future__ import annotations
 
 import numpy as np
-from ca3p_planner.mechanics import ROD_RADIUS
+from ca3p_msgs_py.mechanics import ROD_RADIUS
 
 
 def segment_polygon_distance(a, b, poly) -> float:

@@ -44,8 +44,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from ca3p_msgs_py.geometry import wrap_angle
+from ca3p_msgs_py.mechanics import PushedBody
 from ca3p_msgs_py.plan import Plan
-from ca3p_planner.mechanics import PushedBody
 
 from .execution_types import Command, Measurement, Phase
 from .executor import ExecutorConfig, PlanExecutor

@@ -29,9 +29,9 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from ca3p_msgs_py.mechanics import STEP_TIME, PushedBody
 
 from .interaction import InteractionModel
-from .mechanics import STEP_TIME, PushedBody
 from .pathcheck import PathChecker
 from .problem import PlannerOptions, PlanningProblem
 from .reachable import MIN_ALPHA, NearestPoint, Push, ReachableSets, wrapped_diff

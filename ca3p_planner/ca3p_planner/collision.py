@@ -14,8 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
-from .arrays import stack_last
+from ca3p_msgs_py.arrays import stack_last
 
 _EDGE_EPS = 1e-12
 

@@ -10,7 +10,7 @@ its point velocity; a fixed body: zero; the one-way target: its free motion).
 
 Per contact, unknowns ``z = (f_n, f_t+, f_t-, lambda) >= 0`` and rows ``w = M z + q >= 0``, ``z . w = 0``:
 normal separating velocity ``+ gap / dt``; tangential relative velocity ``+ lambda``; its negative
-``+ lambda``; ``mu f_n - f_t+ - f_t-``. Forces are normalised (m/s) as in :mod:`ca3p_planner.mechanics`.
+``+ lambda``; ``mu f_n - f_t+ - f_t-``. Forces are normalised (m/s) as in :mod:`ca3p_msgs_py.mechanics`.
 """
 
 from __future__ import annotations

@@ -11,8 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
-from .arrays import stack_last
+from ca3p_msgs_py.arrays import stack_last
 
 WORDS = ("LSL", "RSR", "LSR", "RSL", "RLR", "LRL")
 TWO_PI = 2.0 * math.pi

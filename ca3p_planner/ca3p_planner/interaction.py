@@ -20,12 +20,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from ca3p_msgs_py.mechanics import ROD_RADIUS, STEP_TIME, PushedBody
 from ca3p_msgs_py.scene import FIXED, Scene
 from ca3p_msgs_py.tolerances import BODY_OVERLAP, FIXED_OVERLAP, ROD_OVERLAP
 
 from . import collision as col
 from .contact_lcp import PUSHER, TARGET, BodyState, Contact, solve_contacts
-from .mechanics import ROD_RADIUS, STEP_TIME, PushedBody
 
 #: A pair is in contact at the start of a step below this gap (m).
 TOUCH_GAP = 0.002
@@ -188,7 +188,7 @@ class InteractionModel:
         """Apply the input ``(face, s, f_n, f_t, slide_rate)`` for ``dt`` (s) from the given poses.
 
         ``s`` contact offset (m), ``f_n``, ``f_t`` normalised forces (m/s), ``slide_rate`` (m/s), as in
-        :mod:`ca3p_planner.mechanics`. Without an active contact the outcome is exactly the free motion
+        :mod:`ca3p_msgs_py.mechanics`. Without an active contact the outcome is exactly the free motion
         :meth:`PushedBody.rollout`.
         """
         tp, op = self._check_inputs(target_pose, obstacle_poses, face)

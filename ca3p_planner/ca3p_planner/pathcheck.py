@@ -9,11 +9,11 @@ plan still goes through the interaction model.
 from __future__ import annotations
 
 import numpy as np
+from ca3p_msgs_py.mechanics import ROD_RADIUS, PushedBody
 from ca3p_msgs_py.scene import FIXED, Scene
 from ca3p_msgs_py.tolerances import BODY_OVERLAP, FIXED_OVERLAP, ROD_OVERLAP
 
 from .collision import circle_pairs_near, disc_polygon_distance, pad_polygons, sat_depth, transform_many
-from .mechanics import ROD_RADIUS, PushedBody
 
 #: Intermediate configurations checked per step (as the validator does).
 SWEEP_SAMPLES = 8

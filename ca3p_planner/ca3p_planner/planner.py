@@ -14,11 +14,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from ca3p_msgs_py.errors import PlanCode
 from ca3p_msgs_py.geometry import wrap_angle
+from ca3p_msgs_py.mechanics import STEP_TIME, PushedBody
 from ca3p_msgs_py.plan import Plan, PlanStep
 from ca3p_msgs_py.scene import MOVABLE, Scene
 
 from .ca3p import CA3P, SearchResult, StopReason
-from .mechanics import STEP_TIME, PushedBody
 from .problem import PLANNERS, PlannerOptions, PlanningProblem, make_problem
 from .rrtc import RRTc
 from .tree import Tree

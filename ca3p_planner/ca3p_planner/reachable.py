@@ -20,8 +20,8 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from ca3p_msgs_py.mechanics import F_MAX, SLIDE_RATE_MAX, STEP_TIME, SUBSTEPS, PushedBody
 
-from .mechanics import F_MAX, SLIDE_RATE_MAX, STEP_TIME, SUBSTEPS, PushedBody
 from .problem import METRIC_WEIGHTS
 
 #: Friction-cone ratios ``f_t / (mu f_n)`` of the sticking samples of the coarse query.

@@ -20,10 +20,10 @@ from __future__ import annotations
 import time
 
 import numpy as np
+from ca3p_msgs_py.mechanics import F_MAX, STEP_TIME, PushedBody
 
 from .ca3p import SearchResult, StopReason, start_face
 from .interaction import InteractionModel
-from .mechanics import F_MAX, STEP_TIME, PushedBody
 from .pathcheck import PathChecker
 from .problem import PlannerOptions, PlanningProblem
 from .reachable import Push

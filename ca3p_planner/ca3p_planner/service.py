@@ -24,10 +24,10 @@ from multiprocessing import util as mp_util
 
 import numpy as np
 from ca3p_msgs_py.errors import PlanCode, PlanningError
+from ca3p_msgs_py.mechanics import ROD_RADIUS
 from ca3p_msgs_py.scene import Scene, Tolerance
 
 from .ca3p import StopReason
-from .mechanics import ROD_RADIUS
 from .planner import PlanResult, plan
 from .problem import PLANNERS, PlannerOptions, make_problem
 from .worker import Worker, WorkerDied

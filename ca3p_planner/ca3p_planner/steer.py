@@ -16,10 +16,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from ca3p_msgs_py.arrays import stack_last
+from ca3p_msgs_py.mechanics import F_MAX, STEP_TIME, PushedBody
 
 from . import dubins
-from .arrays import stack_last
-from .mechanics import F_MAX, STEP_TIME, PushedBody
 from .reachable import Push
 
 #: Fraction of the friction cone used by the steering's turns.

@@ -17,10 +17,10 @@ from ca3p_controller.executor import ExecutorConfig, Measurement, Phase, PlanExe
 from ca3p_controller.retime import segments_from_plan
 from ca3p_controller.supervisor import Frame
 from ca3p_msgs_py.geometry import wrap_angle
+from ca3p_msgs_py.mechanics import ROD_RADIUS, PushedBody
 from ca3p_msgs_py.plan import Plan
 from ca3p_msgs_py.scene_io import load_scene
 from ca3p_planner.collision import disc_polygon_distance
-from ca3p_planner.mechanics import ROD_RADIUS, PushedBody
 from ca3p_planner.planner import plan as make_plan
 from ca3p_planner.problem import PlannerOptions
 from ca3p_sim.world import SimWorld

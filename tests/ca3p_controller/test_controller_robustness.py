@@ -167,7 +167,7 @@ def _push_plan(body, pose, plan_id: int):
 
 def test_malformed_control_sequences_are_refused_with_the_field_named_and_the_next_good_one_runs(processes):
     from ca3p_controller.node import READY_LOG
-    from ca3p_planner.mechanics import PushedBody
+    from ca3p_msgs_py.mechanics import PushedBody
 
     scene = load_scene(SCENE)
     body = PushedBody.target_of(scene)

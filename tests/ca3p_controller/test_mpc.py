@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from ca3p_controller.mpc import FamilyMPC, MPCConfig
 from ca3p_controller.mpc_model import dynamics, linearise, rod_velocity_world
+from ca3p_msgs_py.mechanics import PushedBody
 from ca3p_msgs_py.scene import Body, Shape
-from ca3p_planner.mechanics import PushedBody
 
 
 def _box() -> PushedBody:

@@ -4,10 +4,10 @@ import math
 
 import numpy as np
 import pytest
+from ca3p_msgs_py.mechanics import ROD_RADIUS, PushedBody
 from ca3p_msgs_py.scene import FIXED, MOVABLE, TARGET, Body, Friction, Goal, Scene, Shape, Tolerance
 from ca3p_msgs_py.scene_io import load_scene
 from ca3p_planner.interaction import InteractionModel
-from ca3p_planner.mechanics import ROD_RADIUS, PushedBody
 from ca3p_planner.pathcheck import PathChecker
 
 from ca3p_planner import contact_lcp

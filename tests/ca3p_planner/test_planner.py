@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 from ca3p_msgs_py.errors import PlanCode, PlanningError
+from ca3p_msgs_py.mechanics import F_MAX, SLIDE_RATE_MAX, STEP_TIME, PushedBody
 from ca3p_msgs_py.scene import MOVABLE
 from ca3p_msgs_py.scene_io import load_scene
-from ca3p_planner.mechanics import F_MAX, SLIDE_RATE_MAX, STEP_TIME, PushedBody
 from ca3p_planner.planner import plan
 from ca3p_planner.problem import PlannerOptions
 from ca3p_planner.validator import validate_plan

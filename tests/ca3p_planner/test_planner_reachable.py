@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from ca3p_msgs_py.mechanics import F_MAX, STEP_TIME, PushedBody
 from ca3p_msgs_py.scene_io import load_scene
-from ca3p_planner.mechanics import F_MAX, STEP_TIME, PushedBody
 from ca3p_planner.problem import METRIC_WEIGHTS
 from ca3p_planner.reachable import ReachableSets, wrapped_diff
 

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 from ca3p_msgs_py.errors import PlanCode
+from ca3p_msgs_py.mechanics import PushedBody
 from ca3p_msgs_py.scene_io import load_scene
-from ca3p_planner.mechanics import PushedBody
 from ca3p_planner.pathcheck import PathChecker
 from ca3p_planner.planner import plan
 from ca3p_planner.problem import PlannerOptions

@@ -1,4 +1,4 @@
-"""The simulated push against the quasi-static model of ca3p_planner.mechanics.
+"""The simulated push against the quasi-static model of ca3p_msgs_py.mechanics.
 
 The rod pushes the paper's target box (0.07 x 0.12 m, 1 kg, mu = 0.3 everywhere) on its back
 face at 0.05 m/s in world +y; every 0.1 s the model predicts the body twist from the measured
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from ca3p_planner.mechanics import ROD_RADIUS, PushedBody
+from ca3p_msgs_py.mechanics import ROD_RADIUS, PushedBody
 from ca3p_sim.world import PUSH_TIP_Z
 from sim_helpers import rot, scene_with
 

@@ -1,4 +1,5 @@
-"""Small-array helpers for the planner's hot paths (arrays of a few elements, where numpy's call overhead rules)."""
+"""Small-array helpers for the hot paths of the model and the planner (arrays of a few elements, where
+numpy's call overhead rules)."""
 
 from __future__ import annotations
 

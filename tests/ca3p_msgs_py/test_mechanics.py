@@ -7,7 +7,7 @@ import pytest
 from ca3p_msgs_py.geometry import box_vertices
 from ca3p_msgs_py.scene import MOVABLE, TARGET, Body, Shape
 
-from ca3p_planner import mechanics as m
+from ca3p_msgs_py import mechanics as m
 
 BACK = 2  # the box's -x face: pushing on it drives the slider along +body x
 

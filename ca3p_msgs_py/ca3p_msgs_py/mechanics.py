@@ -19,6 +19,9 @@ Frames and names used throughout:
 * Input ``u = (f_n, f_t, slide_rate)``: ``f_n`` along ``n``, ``f_t`` along ``t`` (both m/s, normalised),
   ``slide_rate`` = ds/dt (m/s). Sliding requires ``f_t = mu f_n sign(slide_rate)``.
 
+This module is the suite's one pusher-slider model, below planner and controller (both import it, neither
+imports the other); it is the one module of ``ca3p_msgs_py`` that may compile kernels (numba) later.
+
 Every array-capable function broadcasts over arrays of ``s``, ``f_n``, ``f_t``, ``slide_rate`` (and of
 ``face`` given as an integer array) with numpy rules; vector results carry a trailing axis.
 """
@@ -29,11 +32,10 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from ca3p_msgs_py.scene import Body
 
-from ca3p_msgs_py import geometry
-
+from . import geometry
 from .arrays import stack_last
+from .scene import Body
 
 #: Rod (pusher disc) radius (m).
 ROD_RADIUS = 0.0075
