@@ -36,9 +36,11 @@ import numpy as np
 from . import geometry
 from .arrays import stack_last
 from .scene import Body
+from .tabletop import active_rod_radius
 
-#: Rod (pusher disc) radius (m).
-ROD_RADIUS = 0.0075
+#: Rod (pusher disc) radius (m): half the rod diameter of the active ``tabletop.yaml``, read once at import
+#: (:func:`ca3p_msgs_py.tabletop.active_tabletop_path`; docs/contract.md "Tabletop").
+ROD_RADIUS = active_rod_radius()
 #: Contact kept this far from a face's corners (m): ``|s| <= half_length - CORNER_MARGIN``.
 CORNER_MARGIN = 0.005
 #: Largest normal force (normalised, m/s).

@@ -1,7 +1,16 @@
-"""The tabletop rig (``tabletop.yaml``): robot base, camera, ArUco markers. One loader for all."""
+"""The tabletop rig (``tabletop.yaml``): robot base, rod, camera, ArUco markers. One loader for all.
+
+Which file a process uses: the one named by the environment variable ``CA3P_TABLETOP``, else the shipped
+one (:func:`active_tabletop_path`). The rod radius is used deep inside the model, the planner and the
+validator, which read it once at import (:func:`active_rod_radius`); a node's ``tabletop_file`` parameter may
+name another file for the rest of the rig, but not one with another rod (:func:`load_tabletop` refuses it),
+so set ``CA3P_TABLETOP`` to change the rod (docs/contract.md "Tabletop").
+"""
 
 from __future__ import annotations
 
+import functools
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -56,18 +65,56 @@ class Tabletop:
     reference_size: float
     reference_pose: tuple[float, float, float]
 
+    @property
+    def rod_radius(self) -> float:
+        """Rod radius (m)."""
+        return 0.5 * self.rod_diameter
+
     def base_pose_for(self, scene) -> tuple[float, float, float]:
         """The UR5 base pose for ``scene``: its ``robot.base_pose`` if given, else the rig's."""
         return scene.robot_base_pose if scene.robot_base_pose is not None else self.robot_base_pose
 
 
+#: Environment variable naming the tabletop file of every component of a process and its children
+#: (unset or empty: the shipped one); read when a process starts, so set it before.
+TABLETOP_ENV = "CA3P_TABLETOP"
+
+
 def default_tabletop_path() -> Path:
+    """The shipped ``tabletop.yaml``."""
     return Path(str(DATA_DIR / "tabletop.yaml"))
 
 
+def active_tabletop_path() -> Path:
+    """The tabletop file this process uses: ``$CA3P_TABLETOP`` if set and not empty, else the shipped one."""
+    return Path(os.environ.get(TABLETOP_ENV) or default_tabletop_path())
+
+
+@functools.cache
+def active_rod_radius() -> float:
+    """Rod radius (m) of the active tabletop file (:func:`active_tabletop_path`), read once per process: the
+    one source of the model's, planner's, validator's, plan markers' and sim's rod."""
+    return _read(active_tabletop_path()).rod_radius
+
+
 def load_tabletop(path: str | Path | None = None) -> Tabletop:
-    """Load ``tabletop.yaml`` (the shipped one by default)."""
-    p = Path(path) if path else default_tabletop_path()
+    """Load a tabletop file (default: the active one, :func:`active_tabletop_path`).
+
+    Raises ValueError for a malformed file, and for one whose rod differs from the active file's: the
+    model and planner of this process use the active file's rod (set ``CA3P_TABLETOP`` to change it).
+    """
+    if not path:
+        return _read(active_tabletop_path())
+    tabletop = _read(Path(path))
+    if abs(tabletop.rod_radius - active_rod_radius()) > 1e-12:
+        raise ValueError(f"{path}: rod diameter {tabletop.rod_diameter} m differs from the "
+                         f"{2.0 * active_rod_radius()} m of the active tabletop file {active_tabletop_path()}, "
+                         f"which the model and the planner use; set {TABLETOP_ENV}={path} to use this file's rod")
+    return tabletop
+
+
+def _read(p: Path) -> Tabletop:
+    """Parse the tabletop file ``p``."""
     try:
         d = yaml.safe_load(p.read_text())
         cam = d["camera"]

@@ -18,7 +18,7 @@ Violation kinds (stable strings; ``step`` is the index of the step whose input o
 - ``goal_not_reached``: the last pose is outside ``goal.tolerance``.
 - ``fixed_contact``: the target overlaps a fixed obstacle by > 1e-4 m, at a step or at one of 8
   intermediate poses (linear interpolation) between steps.
-- ``rod_collision``: the rod disc (r = 0.0075 m) overlaps an obstacle by > 1e-4 m (same sampling).
+- ``rod_collision``: the rod disc (r from ``tabletop.yaml``) overlaps an obstacle by > 1e-4 m (same sampling).
 - ``overlap``: a movable obstacle overlaps a fixed one by > 1e-4 m, or two bodies that may both move (target
   and movable obstacle, two movable obstacles) by > 3e-4 m (``ca3p_msgs_py.tolerances``; same sampling).
 - ``workspace``: the target footprint or the rod disc leaves the workspace.

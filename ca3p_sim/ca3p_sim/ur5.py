@@ -87,10 +87,10 @@ def base_transform(base_pose) -> np.ndarray:
 
 @dataclass(frozen=True)
 class RodSpec:
-    """The rod pusher: a cylinder along flange +z."""
+    """The rod pusher: a cylinder along flange +z; diameter and length (m) from ``tabletop.yaml``."""
 
-    diameter: float = 0.015
-    length: float = 0.25
+    diameter: float
+    length: float
     mass: float = 0.05
     contact_band: float = 0.02  # m at the tip where the rod has its full diameter (see _rod_collision)
 
@@ -122,7 +122,7 @@ def _segment(p0: np.ndarray, p1: np.ndarray, r: float, rgba: str) -> str:
             f'<material name="m{abs(hash(rgba)) % 1000}"><color rgba="{rgba}"/></material></visual>')
 
 
-def urdf_text(rod: RodSpec = RodSpec()) -> str:
+def urdf_text(rod: RodSpec) -> str:
     """URDF of the UR5 (primitive links, each with its inertia) with the rod at the flange.
 
     Link ``link_i`` (i = 1..6) is the frame after joint i's rotation and before its DH offsets;

@@ -411,14 +411,16 @@ def test_swept_contact_closes_the_gap_then_pushes():
 
 def test_validator_imports_nothing_of_the_planner():
     """The validator's modules import only the standard library, numpy, its own ``validation`` package and
-    the contract modules of ca3p_msgs_py (plan, scene, scene_io, tolerances) - no planner code, no shared geometry."""
+    the contract modules of ca3p_msgs_py (plan, scene, scene_io, tolerances; tabletop for the rod) - no planner
+    code, no shared geometry, not the model."""
     import ast
     import pathlib
     import sys
 
     root = pathlib.Path(v.__file__).parent
     files = [root / "validator.py", *sorted((root / "validation").glob("*.py"))]
-    allowed_msgs = {"ca3p_msgs_py.plan", "ca3p_msgs_py.scene", "ca3p_msgs_py.scene_io", "ca3p_msgs_py.tolerances"}
+    allowed_msgs = {"ca3p_msgs_py.plan", "ca3p_msgs_py.scene", "ca3p_msgs_py.scene_io", "ca3p_msgs_py.tolerances",
+                    "ca3p_msgs_py.tabletop"}
     for f in files:
         for node in ast.walk(ast.parse(f.read_text())):
             if isinstance(node, ast.ImportFrom):

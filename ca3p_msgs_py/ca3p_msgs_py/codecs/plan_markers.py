@@ -30,9 +30,11 @@ from visualization_msgs.msg import Marker, MarkerArray
 from ..names import WORLD_FRAME
 from ..plan import Plan
 from ..scene import Scene
+from ..tabletop import active_rod_radius
 from .time import ns_to_time
 
-ROD_DIAMETER = 0.015  # m, the Φ15 mm rod
+#: Rod diameter (m) the contacts are drawn with: the active ``tabletop.yaml``'s, the model's rod.
+ROD_DIAMETER = 2.0 * active_rod_radius()
 
 
 def _marker(ns: str, mid: int, mtype: int, rgba, plan: Plan, frame_id: str, width: float) -> Marker:

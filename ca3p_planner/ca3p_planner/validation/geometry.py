@@ -11,9 +11,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from ca3p_msgs_py.tabletop import active_rod_radius
 
-#: Rod (pusher) disc radius (m), step_model.md.
-ROD_RADIUS = 0.0075
+#: Rod (pusher) disc radius (m): the active ``tabletop.yaml``'s, the file the model reads too.
+ROD_RADIUS = active_rod_radius()
 #: Two edges count as parallel (edge-edge contact) within this angle (rad).
 PARALLEL_ANGLE = 0.1
 
