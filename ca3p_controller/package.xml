@@ -8,7 +8,6 @@
   <license>Apache-2.0</license>
 
   <exec_depend>ca3p_msgs_py</exec_depend>
-  <exec_depend>ca3p_planner</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>

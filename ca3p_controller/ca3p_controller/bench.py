@@ -20,6 +20,7 @@ import json  # noqa: E402
 import platform  # noqa: E402
 import sys  # noqa: E402
 from dataclasses import dataclass, field, replace  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 import numpy as np  # noqa: E402
 from ca3p_msgs_py.geometry import wrap_angle  # noqa: E402
@@ -47,8 +48,11 @@ class Case:
     overrides: dict = field(default_factory=dict)  #: ExecutorConfig fields changed for this case
 
 
-#: Paper plans executed by default: (scene, planner seed), planned with ``ca3p-plan``'s defaults at bench start.
-PAPER_PLANS = (("paper_scene4", 0),)
+#: Paper plans executed by default: ``ca3p-plan/1`` files shipped in ``data/plans/`` (package data), each made once
+#: by ``ca3p-plan --scene SCENE --seed SEED --time-limit 60`` (the bench runs no planner: it imports only the model).
+PAPER_PLANS = ("paper_scene4_s0.json",)
+#: Where the shipped plans are.
+PLANS_DIR = Path(__file__).resolve().parent / "data" / "plans"
 #: Targets of issue 7 ("Must show"): p99 solve time per tick (ms), convergence from the offsets (s, to < 2 mm and
 #: < 1 deg), curved final error (mm), kicks up to this angular speed (rad/s) without contact loss.
 TARGET_P99_MS, TARGET_CONVERGE_S, TARGET_CURVED_MM, TARGET_KICK = 10.0, 3.0, 2.0, 1.0
@@ -227,23 +231,17 @@ def cases(body: PushedBody, paper_plans, quick: bool) -> list[Case]:
     return out
 
 
-def load_paper_plans(paths, scenes, scene: str) -> list[tuple[str, Plan]]:
-    """Plans to execute as whole cases: files (``--plan``) and fresh ``ca3p-plan`` runs of ``scenes`` ((name, seed));
-    only plans of the bench's ``scene`` (its target is the MPC's model)."""
+def load_paper_plans(paths, shipped, scene: str) -> list[tuple[str, Plan]]:
+    """Plans to execute as whole cases: files (``--plan``) and the ``shipped`` plans (file names in
+    :data:`PLANS_DIR`, named ``"SCENE sSEED"``); of the shipped ones only plans of the bench's ``scene`` (its target
+    is the MPC's model)."""
     out = []
     for path in paths or []:
         out.append((os.path.basename(path), Plan.from_json(open(path).read())))
-    if scenes:
-        from ca3p_planner.planner import plan as make_plan
-        from ca3p_planner.problem import PlannerOptions
-        for name, seed in scenes:
-            if name != scene:
-                continue
-            res = make_plan(load_scene(name), "ca3p", PlannerOptions(time_limit=60.0, seed=seed))
-            if not res.ok:
-                print(f"ca3p-mpc-bench: no ca3p plan for {name} seed {seed} ({res.code.value}); case left out")
-                continue
-            out.append((f"{name} s{seed}", res.plan))
+    for name in shipped or []:
+        plan = Plan.from_json((PLANS_DIR / name).read_text())
+        if plan.scene == scene:
+            out.append((f"{plan.scene} s{plan.seed}", plan))
     return out
 
 
@@ -304,8 +302,7 @@ def main(argv=None) -> int:
     ap.add_argument("--plan", action="append", default=[],
                     help="a ca3p-plan/1 file whose face segments to execute as one more case (repeatable)")
     ap.add_argument("--no-paper", action="store_true",
-                    help="leave out the paper plans planned at start (" + ", ".join(f"{n} seed {k}" for n, k in
-                                                                             PAPER_PLANS) + ")")
+                    help="leave out the shipped paper plans (" + ", ".join(PAPER_PLANS) + ")")
     ap.add_argument("--scene", default="paper_scene4", help="scene whose target is the pushed box")
     ap.add_argument("--quick", action="store_true", help="fewer cases and one plant (for a smoke run)")
     ap.add_argument("--ticks", type=int, default=400, help="ticks of the solve-time table")
