@@ -30,6 +30,7 @@ setup(
             "ca3p-record = ca3p_bringup.record_node:main",
             "ca3p-replay = ca3p_bringup.replay:main",
             "ca3p-bringup = ca3p_bringup.bringup:main",
+            "ca3p-perception-bench = ca3p_bringup.perception_bench:main",
         ],
     },
 )

@@ -28,7 +28,6 @@ setup(
     entry_points={
         "console_scripts": [
             "ca3p-perception-node = ca3p_perception.node:main",
-            "ca3p-perception-bench = ca3p_perception.bench:main",
         ],
     },
 )

@@ -8,9 +8,9 @@ import math
 import cv2
 import numpy as np
 import pytest
+from ca3p_bringup.perception_bench import degraded, random_layout, rod_point
 from ca3p_msgs_py.scene_io import load_scene
 from ca3p_msgs_py.tabletop import load_tabletop
-from ca3p_perception.bench import degraded, random_layout, rod_point
 from ca3p_perception.pipeline import PerceptionConfig, ScenePerception
 from ca3p_perception.world_frame import WorldFrameConfig
 
@@ -61,7 +61,7 @@ def test_poses_within_bounds_on_clean_and_degraded_renders(world3):
         for n, p in poses.items():
             w.set_body_pose(n, p)
         try:
-            w.move_rod_to(rod_point(scene, poses, rng, 0.0075), settle=False)
+            w.move_rod_to(rod_point(scene, poses, rng, TT.rod_radius), settle=False)
         except ValueError:
             pass
         truth = w.body_poses()

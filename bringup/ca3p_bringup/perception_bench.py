@@ -3,7 +3,8 @@
 For each paper scene, ``--layouts`` random valid layouts (every body at a random pose inside the
 workspace, yaw over the full circle, no overlap) are rendered by ``ca3p_sim.world.SimWorld`` with the
 arm and rod in view (the rod tip at a random point near the target, hovering or on the table beside
-it). Which markers are visible comes from the sim's segmentation mask (a marker counts as visible
+it). It lives in bringup, where sim and perception meet: perception itself never needs the simulator.
+Which markers are visible comes from the sim's segmentation mask (a marker counts as visible
 when at least ``--visible`` of its quad shows), never from the detector. Each render is used twice:
 the clean set, and a degraded set (sensor noise, Gaussian blur, darker or brighter exposure).
 
@@ -33,13 +34,12 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 from ca3p_msgs_py.scene_io import load_scene  # noqa: E402
 from ca3p_msgs_py.tabletop import load_tabletop  # noqa: E402
+from ca3p_perception.image_conv import image_to_gray, rgb_to_image_fields  # noqa: E402
+from ca3p_perception.pipeline import PerceptionConfig, ScenePerception  # noqa: E402
+from ca3p_perception.synthetic import degrade  # noqa: E402
+from ca3p_perception.world_frame import WORLD_FRAME_SOURCES, WorldFrameConfig  # noqa: E402
 
 from ca3p_msgs_py import geometry  # noqa: E402
-
-from .image_conv import image_to_gray, rgb_to_image_fields  # noqa: E402
-from .pipeline import PerceptionConfig, ScenePerception  # noqa: E402
-from .synthetic import degrade  # noqa: E402
-from .world_frame import WORLD_FRAME_SOURCES, WorldFrameConfig  # noqa: E402
 
 TARGETS = {"pos_mean_mm": 1.0, "yaw_mean_deg": 0.5, "pos_p95_mm": 2.0, "yaw_p95_deg": 1.5,
            "detection_rate": 0.99, "ms_per_frame": 15.0}
@@ -158,7 +158,7 @@ def main(argv=None) -> int:
                 for n, p in poses.items():
                     world.set_body_pose(n, p)
                 try:
-                    world.move_rod_to(rod_point(scene, poses, rng, 0.5 * tabletop.rod_diameter), settle=False)
+                    world.move_rod_to(rod_point(scene, poses, rng, tabletop.rod_radius), settle=False)
                 except ValueError:
                     pass  # out of the arm's reach: keep the previous arm pose
                 truth = world.body_poses()
