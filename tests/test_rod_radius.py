@@ -99,3 +99,18 @@ def test_a_file_with_another_rod_is_refused_unless_active(tmp_path, monkeypatch)
         load_tabletop(other)
     same = write_tabletop(tmp_path / "moved_camera.yaml", 2 * SHIPPED)
     assert load_tabletop(same).rod_radius == pytest.approx(SHIPPED)
+
+
+@pytest.mark.ros
+def test_a_node_refuses_a_tabletop_file_with_another_rod(tmp_path):
+    """The controller node given ``tabletop_file`` with a 20 mm rod while the active file's is 15 mm: exit code 2,
+    the reason (both files, the variable to set) on stderr."""
+    from ca3p_msgs_py.process import resolve_executable
+
+    other = write_tabletop(tmp_path / "thick.yaml", 2 * RADIUS)
+    env = ros_environment(dict(os.environ))
+    env.pop(TABLETOP_ENV, None)
+    proc = subprocess.run([resolve_executable("ca3p-controller-node"), "--ros-args", "-p", f"tabletop_file:={other}"],
+                          env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, (proc.returncode, proc.stderr[-2000:])
+    assert "differs" in proc.stderr and TABLETOP_ENV in proc.stderr and str(other) in proc.stderr

@@ -29,7 +29,8 @@ from .scene_io import DEFAULT_SCENE
 Value = bool | int | float | str
 
 #: one name for one thing on every node: its scene (a shipped scene name or a ca3p-scene/1 path) and its
-#: tabletop.yaml ('' = the shipped one), so one ``/**:`` parameter file sets them for the whole node set
+#: tabletop.yaml ('' = the active one: $CA3P_TABLETOP or the shipped one), so one ``/**:`` parameter file sets
+#: them for the whole node set
 SCENE_FILE = "scene_file"
 TABLETOP_FILE = "tabletop_file"
 
@@ -169,8 +170,8 @@ def scene_file_param(use: str) -> Param:
 
 def tabletop_file_param(use: str) -> Param:
     """Every node's ``tabletop_file`` row (read at start-up); ``use``: what the node takes from it."""
-    return Param(TABLETOP_FILE, "", f"tabletop.yaml path ('' = the one shipped with ca3p_msgs_py): {use}",
-                 read_only=True)
+    return Param(TABLETOP_FILE, "", f"tabletop.yaml path ('' = $CA3P_TABLETOP or the shipped one; its rod "
+                 f"must be the active file's): {use}", read_only=True)
 
 
 _ROLE = re.compile(r":[a-z]+(?::[a-z]+)?:`(~?)([^`]+)`")
