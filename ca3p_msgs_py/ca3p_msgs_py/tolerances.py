@@ -2,7 +2,8 @@
 
 docs/step_model.md ("After the step") states these rules; the planner rejects a step that breaks them and the
 independent validator reports a plan that does. Depths are the minimum penetration depth of two footprints
-(separating-axis test) or of the rod disc (its radius from ``tabletop.yaml``) into a footprint, in m. Pure: imports nothing.
+(separating-axis test) or of the rod disc (its radius from ``tabletop.yaml``) into a footprint, in m. Pure:
+imports nothing.
 """
 
 from __future__ import annotations
