@@ -23,10 +23,10 @@ from ca3p_controller.retime import segments_from_plan
 from ca3p_controller.supervisor import Frame, RunState, RunSupervisor, SupervisorConfig
 from ca3p_msgs_py.errors import PlanCode
 from ca3p_msgs_py.geometry import wrap_angle
+from ca3p_msgs_py.mechanics import ROD_RADIUS, PushedBody
 from ca3p_msgs_py.plan import Plan
 from ca3p_msgs_py.scene_io import load_scene
 from ca3p_planner.collision import disc_polygon_distance, sat_penetration
-from ca3p_planner.mechanics import ROD_RADIUS, PushedBody
 from ca3p_planner.planner import plan as make_plan
 from ca3p_planner.problem import PlannerOptions
 from ca3p_planner.service import PlanningService, ServiceSettings
@@ -274,4 +274,7 @@ def test_a_target_pressed_against_a_fixed_block_and_seen_3mm_inside_it_is_retrie
     dp, da = float(np.hypot(*(final[:2] - goal[:2]))), abs(float(wrap_angle(final[2] - goal[2])))
     tol = scene.goal.execution_tolerance
     print(f"final (ground truth) {final.round(4).tolist()}: {dp * 1e3:.1f} mm, {np.degrees(da):.1f} deg from the goal")
-    assert dp <= tol.position and da <= tol.angle, (dp, da)
+    # The supervisor ends the run when its estimate is within the tolerance; that estimate is up to two camera
+    # periods old (one of latency, one between frames), over which the target moves at most push_speed.
+    latency_drift = ExecutorConfig().push_speed * 2.0 * CAMERA_PERIOD
+    assert dp <= tol.position + latency_drift and da <= tol.angle, (dp, da)

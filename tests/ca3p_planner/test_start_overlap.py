@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 from ca3p_msgs_py.errors import PlanCode, PlanningError
 from ca3p_msgs_py.geometry import penetration_depth
+from ca3p_msgs_py.mechanics import ROD_RADIUS, PushedBody
 from ca3p_msgs_py.scene_io import load_scene
 from ca3p_msgs_py.tolerances import FIXED_OVERLAP, START_OVERLAP
 from ca3p_planner.ca3p import start_face
 from ca3p_planner.collision import disc_polygon_distance, sat_penetration
-from ca3p_planner.mechanics import ROD_RADIUS, PushedBody
 from ca3p_planner.planner import plan
 from ca3p_planner.problem import PlannerOptions, make_problem, resolve_start
 from ca3p_planner.service import PlanningService, ServiceSettings

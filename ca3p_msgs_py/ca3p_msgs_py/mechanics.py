@@ -19,6 +19,9 @@ Frames and names used throughout:
 * Input ``u = (f_n, f_t, slide_rate)``: ``f_n`` along ``n``, ``f_t`` along ``t`` (both m/s, normalised),
   ``slide_rate`` = ds/dt (m/s). Sliding requires ``f_t = mu f_n sign(slide_rate)``.
 
+This module is the suite's one pusher-slider model, below planner and controller (both import it, neither
+imports the other); it is the one module of ``ca3p_msgs_py`` that may compile kernels (numba) later.
+
 Every array-capable function broadcasts over arrays of ``s``, ``f_n``, ``f_t``, ``slide_rate`` (and of
 ``face`` given as an integer array) with numpy rules; vector results carry a trailing axis.
 """
@@ -29,14 +32,15 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from ca3p_msgs_py.scene import Body
 
-from ca3p_msgs_py import geometry
-
+from . import geometry
 from .arrays import stack_last
+from .scene import Body
+from .tabletop import active_rod_radius
 
-#: Rod (pusher disc) radius (m).
-ROD_RADIUS = 0.0075
+#: Rod (pusher disc) radius (m): half the rod diameter of the active ``tabletop.yaml``, read once at import
+#: (:func:`ca3p_msgs_py.tabletop.active_tabletop_path`; docs/contract.md "Tabletop").
+ROD_RADIUS = active_rod_radius()
 #: Contact kept this far from a face's corners (m): ``|s| <= half_length - CORNER_MARGIN``.
 CORNER_MARGIN = 0.005
 #: Largest normal force (normalised, m/s).
