@@ -31,6 +31,7 @@ setup(
             "ca3p-replay = ca3p_bringup.replay:main",
             "ca3p-bringup = ca3p_bringup.bringup:main",
             "ca3p-perception-bench = ca3p_bringup.perception_bench:main",
+            "ca3p-sweep = ca3p_bringup.sweep:main",
         ],
     },
 )

@@ -1,14 +1,15 @@
 """Run ``ca3p-bringup`` over scenes x seeds, one run at a time, and tabulate the runs' ``summary.json``.
 
-``python -m ca3p_bringup.sweep --scenes paper_scene0 ur5_tabletop --seeds 0 1 2 --out DIR`` runs
+``ca3p-sweep --scenes paper_scene0 ur5_tabletop --seeds 0 1 2 --out DIR`` runs
 ``ca3p-bringup --scene S --seed N --headless --out DIR/S-seedN`` for every pair (sequentially: the
 node set of one run already uses every core of a small machine), each under a wall-clock limit
-(``--run-timeout``; the bringup gets SIGINT, then SIGTERM / SIGKILL, when it passes), then prints a
-table per scene: successes/N, time to goal (sim s, median over successes), final position and angle
-error of the target (median, max over all runs with a pose), replans, face switches, obstacles moved
-(mean), and wall time per run (median); and the failures with their reason. It writes
-``DIR/sweep.json`` (every run's key figures and the per-scene rows) and ``DIR/sweep.md`` (the table).
-``--tabulate`` only reads the ``summary.json`` files already in ``DIR`` (no run).
+(``--run-timeout``; the bringup gets SIGINT, then SIGTERM / SIGKILL, when it passes), prints a progress
+line as each run ends (:func:`progress_line`), then prints a table per scene: successes/N, time to goal
+(sim s, median over successes), final position and angle error of the target (median, max over all runs
+with a pose), replans, face switches, obstacles moved (mean), and wall time per run (median); and the
+failures with their reason. It writes ``DIR/sweep.json`` (every run's key figures and the per-scene rows),
+``DIR/sweep.md`` (the table) and ``DIR/sweep.png`` (success per scene and time-to-goal boxes,
+:func:`write_figure`). ``--tabulate`` only reads the ``summary.json`` files already in ``DIR`` (no run).
 
 Pure (no rclpy): the runs are subprocesses; the tabulation is :func:`scene_rows` / :func:`markdown`.
 """
@@ -263,19 +264,73 @@ def markdown(rows: list[dict], records: list[RunRecord]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def progress_line(rec: RunRecord, done: int, total: int) -> str:
+    """One line as a run ends: k/N done, scene, seed, outcome (reason if failed), time to goal (sim s), wall s."""
+    outcome = "ok" if rec.success else f"FAILED {rec.reason}"
+    return (f"[sweep] {done}/{total} done: {rec.scene} seed {rec.seed} {outcome}, time to goal "
+            f"{_f(rec.time_to_goal_s, '.1f')} sim s, wall {_f(rec.wall_time_s, '.0f')} s "
+            f"(sim {_f(rec.sim_time_s, '.1f')} s, exit {rec.exit_code})")
+
+
+def write_figure(records: list[RunRecord], path: Path, order: list[str] | None = None) -> None:
+    """``sweep.png``: successes/runs per scene (bars) and time to goal (sim s) of the successful runs (boxes,
+    every run a dot); scenes in :func:`scene_rows` order."""
+    from ca3p_msgs_py.plotting import plt
+
+    rows = scene_rows(records, order)
+    names = [r["scene"] for r in rows]
+    fig, (ax_ok, ax_t) = plt.subplots(1, 2, figsize=(11, 4.2), dpi=110)
+    frac = [r["successes"] / r["runs"] for r in rows]
+    ax_ok.bar(range(len(rows)), frac, color=["#2ca02c" if f == 1 else "#d62728" for f in frac], alpha=0.7)
+    for i, r in enumerate(rows):
+        ax_ok.text(i, frac[i] + 0.02, f"{r['successes']}/{r['runs']}", ha="center", va="bottom", fontsize=8)
+    ax_ok.set_ylim(0, 1.15)
+    ax_ok.set_ylabel("runs that reached the goal (fraction)")
+    times = [[r.time_to_goal_s for r in records if r.scene == n and r.success and r.time_to_goal_s is not None]
+             for n in names]
+    with_t = [i for i, t in enumerate(times) if t]
+    if with_t:
+        bp = ax_t.boxplot([times[i] for i in with_t], positions=with_t, widths=0.6, patch_artist=True,
+                          manage_ticks=False)
+        for box in bp["boxes"]:
+            box.set_facecolor("#1f77b4")
+            box.set_alpha(0.5)
+        for i in with_t:
+            ax_t.plot([i] * len(times[i]), times[i], ".", color="k", ms=4)
+    for i, t in enumerate(times):
+        if not t:
+            ax_t.text(i, 0.5, "no success", ha="center", va="center", fontsize=8, color="#d62728",
+                      transform=ax_t.get_xaxis_transform())
+    ax_t.set_ylabel("time to goal (sim s, successful runs)")
+    ax_t.set_ylim(bottom=0)
+    for ax in (ax_ok, ax_t):
+        ax.set_xticks(range(len(names)))
+        ax.set_xticklabels([n.replace("paper_", "") for n in names], fontsize=8)
+        ax.set_xlim(-0.6, len(names) - 0.4)
+        ax.grid(alpha=0.3, axis="y")
+    fig.suptitle(f"closed-loop sweep: {sum(r['successes'] for r in rows)}/{len(records)} runs reached the goal",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def write_results(out: Path, records: list[RunRecord], meta: dict) -> str:
-    """Write ``sweep.json`` and ``sweep.md`` in ``out``; returns the markdown."""
+    """Write ``sweep.json``, ``sweep.md`` and (with any run) ``sweep.png`` in ``out``; returns the markdown."""
     rows = scene_rows(records, meta.get("scenes"))
     md = markdown(rows, records)
     out.mkdir(parents=True, exist_ok=True)
     (out / "sweep.json").write_text(json.dumps({"meta": meta, "scenes": rows, "runs": [asdict(r) for r in records]},
                                                indent=2) + "\n")
     (out / "sweep.md").write_text(md)
+    if records:
+        write_figure(records, out / "sweep.png", meta.get("scenes"))
     return md
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m ca3p_bringup.sweep", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="ca3p-sweep", description=__doc__.split("\n\n")[0],
+                                epilog="writes OUT/sweep.json, OUT/sweep.md and OUT/sweep.png")
     p.add_argument("--scenes", nargs="+", default=DEFAULT_SCENES, help="shipped scene names or scene files")
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
     p.add_argument("--out", required=True, help="output folder (one sub-folder per run)")
@@ -327,11 +382,10 @@ def main(argv: list[str] | None = None) -> int:
             if (d / "summary.json").is_file():
                 records.append(read_run(scene, seed, d))
             continue
-        print(f"[sweep] {i}/{len(pairs)}: {scene} seed {seed}", flush=True)
+        print(f"[sweep] {i}/{len(pairs)} starting: {scene} seed {seed}", flush=True)
         rec = run_one(scene, seed, out, args.time_limit, args.run_timeout, extra, args.stall)
         records.append(rec)
-        print(f"[sweep]   {'ok' if rec.success else 'FAILED'}: exit {rec.exit_code}, {rec.reason}, "
-              f"sim {_f(rec.sim_time_s, '.1f')} s, wall {_f(rec.wall_time_s, '.0f')} s", flush=True)
+        print(progress_line(rec, i, len(pairs)), flush=True)
         write_results(out, records, meta)  # partial results survive an interrupted sweep
     md = write_results(out, records, meta)
     print(md)

@@ -2,8 +2,25 @@
 
 import json
 import math
+import subprocess
+import sys
+from pathlib import Path
 
-from ca3p_bringup.sweep import bringup_command, main, read_run, run_dir, scene_rows, stalled_for
+import numpy as np
+from ca3p_bringup.sweep import (
+    RunRecord,
+    bringup_command,
+    main,
+    progress_line,
+    read_run,
+    run_dir,
+    scene_rows,
+    stalled_for,
+    write_figure,
+)
+from PIL import Image
+
+BIN = Path(sys.executable).parent
 
 
 def _summary(d, *, scene, success, t=None, dp=0.004, da=0.02, replans=0, switches=1, moved=0, reason=None,
@@ -53,6 +70,7 @@ def test_tabulate_writes_json_and_markdown_in_scene_order(tmp_path, capsys):
     md = (tmp_path / "sweep.md").read_text()
     assert "| paper_scene1 | 0/1 |" in md and "| ur5_tabletop | 1/1 | 21.0 |" in md and "node_died: planner × 1" in md
     assert md in capsys.readouterr().out
+    assert (tmp_path / "sweep.png").read_bytes().startswith(b"\x89PNG\r\n\x1a\n")
 
 
 def test_bringup_command_passes_scene_seed_and_extra(tmp_path):
@@ -75,3 +93,42 @@ def test_stall_measured_only_while_the_target_stands_outside_planning():
     planning = [_line(5.0 * i, "planning", "0.323", "2.15") for i in range(10)]
     assert stalled_for(planning) == 0.0  # a long planning call is not a stall
     assert stalled_for(["[bringup] ready", _line(3.0, "idle", "  ?  ", " ? ")]) == 0.0
+
+
+def _record(scene, seed, success, t=None, wall=80.0, reason=None):
+    return RunRecord(scene=scene, seed=seed, out=f"runs/{scene}-seed{seed}", exit_code=0 if success else 1,
+                     success=success, reason=reason or ("goal_reached" if success else "time_limit"), message="m",
+                     time_to_goal_s=t, sim_time_s=t or 150.0, final_position_error_m=0.004,
+                     final_angle_error_rad=0.02, replans=1, face_switches=2, obstacles_moved=1, plans_received=2,
+                     controller_phase="retreat", wall_time_s=wall, recording_bytes=None)
+
+
+def test_figure_is_a_png_from_run_records_with_a_failure(tmp_path):
+    recs = [_record("paper_scene0", 0, True, 30.0), _record("paper_scene0", 1, True, 41.5),
+            _record("paper_scene0", 2, True, 36.2), _record("ur5_tabletop", 0, True, 22.0),
+            _record("ur5_tabletop", 1, False)]
+    path = tmp_path / "sweep.png"
+    write_figure(recs, path, ["paper_scene0", "ur5_tabletop"])
+    assert path.read_bytes().startswith(b"\x89PNG\r\n\x1a\n") and path.stat().st_size > 20_000
+    with Image.open(path) as im:
+        assert im.size[0] > 800 and im.size[1] > 300
+        pixels = np.asarray(im.convert("RGB")).reshape(-1, 3)
+        assert len(np.unique(pixels, axis=0)) > 50  # drawn, not a blank canvas
+    only_failures = tmp_path / "failed.png"
+    write_figure([_record("paper_scene3", 20, False, reason="invalid_start")], only_failures)  # no box to draw
+    assert only_failures.stat().st_size > 10_000
+
+
+def test_progress_line_names_the_run_its_outcome_and_the_count():
+    ok = progress_line(_record("paper_scene1", 7, True, 48.25, wall=131.4), 3, 12)
+    assert ok == "[sweep] 3/12 done: paper_scene1 seed 7 ok, time to goal 48.2 sim s, wall 131 s (sim 48.2 s, exit 0)"
+    bad = progress_line(_record("paper_scene3", 20, False, reason="stalled"), 12, 12)
+    assert bad.startswith("[sweep] 12/12 done: paper_scene3 seed 20 FAILED stalled, time to goal – sim s, wall 80 s")
+
+
+def test_console_script_help_from_the_venv():
+    r = subprocess.run([str(BIN / "ca3p-sweep"), "--help"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.startswith("usage: ca3p-sweep")
+    for option in ("--scenes", "--seeds", "--out", "--tabulate", "--stall", "sweep.png"):
+        assert option in r.stdout, option
