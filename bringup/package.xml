@@ -28,6 +28,7 @@
   <exec_depend>python3-pil</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
 
+  <exec_depend>ament_index_python</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>
