@@ -48,6 +48,7 @@ import numpy as np
 from ca3p_msgs_py.geometry import wrap_angle
 from ca3p_msgs_py.mechanics import PushedBody
 from ca3p_msgs_py.plan import Plan
+from ca3p_msgs_py.stamps import time_base_hint
 
 from .execution_types import Command, Measurement, Phase
 from .executor import ExecutorConfig, PlanExecutor
@@ -271,7 +272,7 @@ class RunSupervisor:
                 self._estimate = None
         if self.state is RunState.CLEARING:
             if rod_stamp is not None and t - rod_stamp > self.cfg.rod_stale_time_s:
-                self.message = f"rod pose not measured for {t - rod_stamp:.2f} s: pusher stopped"
+                self.message = _rod_stale_message(t, rod_stamp)
                 return out
             return self._tick_clearing(t, np.asarray(rod, float), out)
         if self._request_due(t):
@@ -286,7 +287,7 @@ class RunSupervisor:
         if self.state is not RunState.EXECUTING or self.paused:
             return out
         if rod_stamp is not None and t - rod_stamp > self.cfg.rod_stale_time_s:
-            self.message = f"rod pose not measured for {t - rod_stamp:.2f} s: pusher stopped"
+            self.message = _rod_stale_message(t, rod_stamp)
             return out
         shifted = [Frame(self.exec_time(f.stamp), f.pose) for f in frames]
         cmd = self.executor.tick(self.exec_time(t), Measurement(np.asarray(rod, float), shifted, dict(obstacles)))
@@ -308,7 +309,8 @@ class RunSupervisor:
             self._execution_failed(f"{cmd.failure}: {cmd.message}")
         elif cmd.phase is Phase.PUSH and (last_target_stamp is None
                                           or self.executor.target_age(self.exec_time(t)) > self.cfg.stale_time_s):
-            age = "ever" if last_target_stamp is None else f"for {t - last_target_stamp:.2f} s"
+            age = ("ever" if last_target_stamp is None
+                   else f"for {t - last_target_stamp:.2f} s{time_base_hint(last_target_stamp, t)}")
             self.message = f"target not measured {age}: pusher stopped"
         else:
             out.velocity = np.asarray(cmd.velocity, float)
@@ -451,3 +453,8 @@ class RunSupervisor:
         if self.state is RunState.EXECUTING and self.executor is not None:
             return str(self.executor.phase)
         return {RunState.SUCCEEDED: "done", RunState.FAILED: "failed"}.get(self.state, str(self.state))
+
+
+def _rod_stale_message(t: float, rod_stamp: float) -> str:
+    """Why the pusher stopped: the rod pose measured at ``rod_stamp`` s is too old at ``t`` s (node clock)."""
+    return f"rod pose not measured for {t - rod_stamp:.2f} s: pusher stopped{time_base_hint(rod_stamp, t)}"

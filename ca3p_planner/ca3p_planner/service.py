@@ -26,6 +26,7 @@ import numpy as np
 from ca3p_msgs_py.errors import PlanCode, PlanningError
 from ca3p_msgs_py.mechanics import ROD_RADIUS
 from ca3p_msgs_py.scene import Scene, Tolerance
+from ca3p_msgs_py.stamps import time_base_hint
 
 from .ca3p import StopReason
 from .planner import PlanResult, plan
@@ -173,12 +174,14 @@ class PlanningService:
             if age > self.settings.target_stale_s:
                 raise PlanningError(PlanCode.STALE_SCENE, f"the target's last measurement is {age:.2f} s old "
                                                           f"(target_stale_s = {self.settings.target_stale_s} s)"
+                                                          f"{time_base_hint(self._stamps[target], now_s)}"
                                                           f"{self._refusal(target)}")
             for b in self.template.obstacles:
                 if b.name in self._stamps and now_s - self._stamps[b.name] > self.settings.obstacle_stale_s:
                     raise PlanningError(PlanCode.STALE_SCENE, f"obstacle {b.name!r} was last measured "
                                         f"{now_s - self._stamps[b.name]:.1f} s ago "
                                         f"(obstacle_stale_s = {self.settings.obstacle_stale_s} s)"
+                                        f"{time_base_hint(self._stamps[b.name], now_s)}"
                                         f"{self._refusal(b.name)}")
             return self.template.with_poses(self._poses)
 
