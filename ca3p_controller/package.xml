@@ -18,6 +18,8 @@
   <exec_depend>python3-scipy</exec_depend>
 
   <exec_depend>nav_msgs</exec_depend>
+  <!-- osqp imports jinja2; the README installs osqp with pip --no-deps -->
+  <exec_depend>python3-jinja2</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>
