@@ -18,7 +18,7 @@
   <exec_depend>python3-scipy</exec_depend>
 
   <exec_depend>nav_msgs</exec_depend>
-  <!-- osqp imports jinja2; the README installs osqp with pip --no-deps -->
+  <!-- osqp imports jinja2, and the README installs osqp from pip without its dependencies -->
   <exec_depend>python3-jinja2</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
