@@ -17,6 +17,8 @@ setup(
         ("share/" + package_name + "/config", glob("config/*")),
     ],
     install_requires=["setuptools"],
+    # colcon test runs pytest (not unittest, whose test*.py pattern imports ca3p_msgs_py/testing.py as a test)
+    extras_require={"test": ["pytest"]},
     zip_safe=False,
     maintainer="CA3P suite developers",
     maintainer_email="ca3p@example.com",
