@@ -28,7 +28,9 @@
   <exec_depend>python3-pil</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
 
+  <exec_depend>ament_index_python</exec_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>mcap-ros2-support</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
