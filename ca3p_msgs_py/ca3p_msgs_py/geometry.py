@@ -79,11 +79,11 @@ def is_convex_ccw(vertices: np.ndarray) -> bool:
 
 
 def edge_normals(vertices: np.ndarray) -> np.ndarray:
-    """Outward unit normals ``(N, 2)`` of the edges of a counter-clockwise polygon."""
+    """Outward unit normals ``(..., N, 2)`` of the edges of counter-clockwise polygons ``(..., N, 2)``."""
     v = np.asarray(vertices, float)
-    e = np.roll(v, -1, axis=0) - v
-    n = np.stack([e[:, 1], -e[:, 0]], axis=1)
-    return n / np.linalg.norm(n, axis=1, keepdims=True)
+    e = np.roll(v, -1, axis=-2) - v
+    n = np.stack([e[..., 1], -e[..., 0]], axis=-1)
+    return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
 def _mean_distance_triangle(p1: np.ndarray, p2: np.ndarray) -> float:
@@ -145,6 +145,37 @@ def penetration_depth(p: np.ndarray, q: np.ndarray) -> float:
         depth = np.minimum(pa.max(axis=0) - pb.min(axis=0), pb.max(axis=0) - pa.min(axis=0))
         best = min(best, float(depth.min()))
     return best
+
+
+def polygon_distances(p: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Signed distance (m) between convex polygons ``p`` ``(..., N, 2)`` and ``q`` ``(..., K, 2)``, batch
+    dimensions broadcast: the exact gap where two are apart (disjoint convex polygons are nearest at a
+    vertex of one and an edge of the other), minus the penetration depth (separating-axis test) where
+    they overlap.
+    """
+    p, q = np.asarray(p, float), np.asarray(q, float)
+    batch = np.broadcast_shapes(p.shape[:-2], q.shape[:-2])
+    p, q = np.broadcast_to(p, batch + p.shape[-2:]), np.broadcast_to(q, batch + q.shape[-2:])
+    axes = np.swapaxes(np.concatenate([edge_normals(p), edge_normals(q)], axis=-2), -1, -2)  # (..., 2, N + K)
+    pa, pb = p @ axes, q @ axes  # projections on every axis: (..., N, N + K), (..., K, N + K)
+    depth = np.minimum(pa.max(axis=-2) - pb.min(axis=-2), pb.max(axis=-2) - pa.min(axis=-2)).min(axis=-1)
+    gap = np.minimum(_vertex_edge_distance(p, q), _vertex_edge_distance(q, p))
+    return np.where(depth > 0.0, -depth, gap)
+
+
+def polygon_distance(p: np.ndarray, q: np.ndarray) -> float:
+    """Signed distance (m) between two convex polygons ``(N, 2)``, ``(K, 2)``; see :func:`polygon_distances`."""
+    return float(polygon_distances(p, q))
+
+
+def _vertex_edge_distance(points: np.ndarray, polygons: np.ndarray) -> np.ndarray:
+    """Least distance (m) from the points ``(..., P, 2)`` to the edges of the polygons ``(..., K, 2)``: ``(...)``."""
+    ax, ay = polygons[..., None, :, 0], polygons[..., None, :, 1]  # (..., 1, K) edge starts
+    ends = np.roll(polygons, -1, axis=-2)[..., None, :, :]
+    ex, ey = ends[..., 0] - ax, ends[..., 1] - ay  # edge vectors
+    dx, dy = points[..., :, None, 0] - ax, points[..., :, None, 1] - ay  # (..., P, K)
+    t = np.clip((dx * ex + dy * ey) / np.maximum(ex * ex + ey * ey, EPS * EPS), 0.0, 1.0)
+    return np.hypot(dx - t * ex, dy - t * ey).min(axis=(-1, -2))
 
 
 def point_in_box(points: np.ndarray, xlim, ylim, margin: float = 0.0) -> np.ndarray:

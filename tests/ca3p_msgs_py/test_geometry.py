@@ -60,3 +60,33 @@ def test_transform_round_trip():
     pose = (0.4, -0.2, 2.1)
     assert g.inverse_transform(g.transform(pts, pose), pose) == pytest.approx(pts)
     assert g.wrap_angle(3 * math.pi) == pytest.approx(-math.pi)
+
+
+def test_polygon_distance_exact_gap_and_depth():
+    a = g.box_vertices(0.1, 0.1)
+    assert g.polygon_distance(a, a + [0.15, 0.0]) == pytest.approx(0.05)  # edge to edge
+    assert g.polygon_distance(a, a + [0.15, 0.15]) == pytest.approx(0.05 * math.sqrt(2))  # corner to corner
+    # a corner against an edge: the SAT gap is only a lower bound there, the distance is exact
+    diamond = g.transform(a, (0.0, 0.125, math.pi / 4))
+    assert g.polygon_distance(a, diamond) == pytest.approx(0.125 - 0.05 - 0.05 * math.sqrt(2))
+    assert g.polygon_distance(a, a + [0.09, 0.0]) == pytest.approx(-g.penetration_depth(a, a + [0.09, 0.0]))
+    assert g.polygon_distance(a, a + [0.1, 0.0]) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_polygon_distances_broadcast_as_one_by_one():
+    rng = np.random.default_rng(3)
+    polys = np.array([g.transform(g.box_vertices(*rng.uniform(0.02, 0.1, 2)),
+                                  (*rng.uniform(0, 0.3, 2), rng.uniform(-3, 3))) for _ in range(9)])
+    table = g.polygon_distances(polys[:, None], polys[None, :])
+    assert table.shape == (9, 9)
+    for i in range(9):
+        for j in range(9):
+            assert table[i, j] == pytest.approx(g.polygon_distance(polys[i], polys[j]), abs=1e-15)
+            assert table[i, j] == pytest.approx(table[j, i], abs=1e-15)
+            if table[i, j] > 0:  # apart: no pair of boundary points is nearer than the distance
+                def boundary(v):
+                    return [v[k] + t * (v[(k + 1) % 4] - v[k]) for k in range(4) for t in np.linspace(0, 1, 201)]
+
+                nearest = min(np.linalg.norm(p - q) for p in polys[i] for q in boundary(polys[j]))
+                nearest = min(nearest, min(np.linalg.norm(p - q) for p in polys[j] for q in boundary(polys[i])))
+                assert table[i, j] <= nearest + 1e-12 and nearest - table[i, j] < 2e-3
