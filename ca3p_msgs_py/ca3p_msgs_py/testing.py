@@ -82,6 +82,17 @@ def spin_until(executor, predicate, timeout: float) -> bool:
     return predicate()
 
 
+def wait_until(cond, timeout: float, what: str, logs=None) -> None:
+    """Poll ``cond()`` every 20 ms (another thread spins the node) until it holds; past ``timeout`` (wall s)
+    raise ``AssertionError`` naming ``what``, with the tail of ``logs()`` when given."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"timed out ({timeout} s) waiting for {what}" + (f"\n{logs()[-6000:]}" if logs else ""))
+
+
 def cdr_round_trip(msg):
     """The message after real CDR serialization and back (what crosses DDS)."""
     from rclpy.serialization import deserialize_message, serialize_message

@@ -29,7 +29,7 @@ from ca3p_msgs_py.codecs.scene_markers import markers_to_scene  # noqa: E402
 from ca3p_msgs_py.codecs.time import time_to_ns  # noqa: E402
 from ca3p_msgs_py.ros.qos import LATCHED_QOS, qos_for  # noqa: E402
 from ca3p_msgs_py.scene_io import load_scene  # noqa: E402
-from ca3p_msgs_py.testing import synthetic_plan  # noqa: E402
+from ca3p_msgs_py.testing import synthetic_plan, wait_until  # noqa: E402
 
 from ca3p_msgs_py import names  # noqa: E402
 
@@ -140,15 +140,6 @@ class Probe:
         rclpy.try_shutdown(context=self.context)
 
 
-def wait(cond, timeout: float, what: str, logs=None):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return
-        time.sleep(0.02)
-    raise AssertionError(f"timed out ({timeout} s) waiting for {what}" + (f"\n{logs()[-6000:]}" if logs else ""))
-
-
 def _displacement(samples, t0: float, t1: float) -> float:
     pts = np.array([p for t, p in samples if t0 <= t <= t1])
     assert len(pts) >= 5, f"only {len(pts)} samples between {t0:.2f} and {t1:.2f} s"
@@ -176,41 +167,42 @@ def test_controller_node_plans_executes_pauses_stops_and_ignores_foreign_plans(p
     assert processes.wait_for_log(planner, PLANNER_READY, 90.0), logs()
     probe = Probe(scene)
     try:
-        wait(lambda: probe.status and probe.target and probe.rod, 30.0, "controller status and sim state", logs)
+        wait_until(lambda: probe.status and probe.target and probe.rod, 30.0, "controller status and sim state", logs)
         assert probe.last()["state"] == "idle"
-        wait(lambda: probe.goal_pub.get_subscription_count() > 0 and probe.control_pub.get_subscription_count() > 0,
-             20.0, "the controller's goal and plan/control subscriptions")
+        wait_until(lambda: probe.goal_pub.get_subscription_count() > 0
+                   and probe.control_pub.get_subscription_count() > 0,
+                   20.0, "the controller's goal and plan/control subscriptions")
         start = np.array(probe.target[-1][1])
         probe.publish_foreign(FOREIGN_IDS[0])  # before the answer: must not be executed
         t_goal = time.monotonic()
         probe.send_goal(GOAL)
-        wait(lambda: probe.last().get("plan_id", 0) != 0 and probe.last().get("state") == "executing",
-             60.0, "the controller executing a plan", logs)
+        wait_until(lambda: probe.last().get("plan_id", 0) != 0 and probe.last().get("state") == "executing",
+                   60.0, "the controller executing a plan", logs)
         plan_id = probe.last()["plan_id"]
-        wait(lambda: plan_id in probe.paths, 10.0, "the planner's path")
+        wait_until(lambda: plan_id in probe.paths, 10.0, "the planner's path")
         assert plan_id not in FOREIGN_IDS and plan_id == probe.paths[-1]
         assert "/plan request 1 sent" in controller.log_text()
 
         def in_push(segment=None):
             v = probe.last()
             return v.get("phase") == "push" and (segment is None or v.get("segment") == segment)
-        wait(lambda: in_push(1), 120.0, "the push after the face switch", logs)
+        wait_until(lambda: in_push(1), 120.0, "the push after the face switch", logs)
         probe.publish_foreign(FOREIGN_IDS[1])  # while pushing: must change nothing
         t_pause_req = probe.now()
-        wait(lambda: probe.now() > t_pause_req + 0.3 and in_push(), 20.0, "0.3 s of pushing", logs)
+        wait_until(lambda: probe.now() > t_pause_req + 0.3 and in_push(), 20.0, "0.3 s of pushing", logs)
         assert probe.pause(True).success
         t_paused = probe.now()
         pushing = [np.linalg.norm(v[:2]) for t, v in probe.cmds if t_pause_req <= t <= t_paused]
         assert pushing and max(pushing) > 0.01, "the rod was not moving before the pause"
-        wait(lambda: probe.now() > t_paused + 1.5, 30.0, "1.5 s of pause", logs)
+        wait_until(lambda: probe.now() > t_paused + 1.5, 30.0, "1.5 s of pause", logs)
         held = _displacement(probe.rod, t_paused + 0.3, t_paused + 1.5)
         held_cmds = [v for t, v in probe.cmds if t_paused + 0.1 <= t <= t_paused + 1.5]
         assert held_cmds and all(np.all(v == 0.0) for v in held_cmds), "the pusher moved while paused"
         assert held < 0.001, f"the rod moved {held * 1e3:.2f} mm while paused"
         assert probe.last()["phase"] == "push"  # paused, not abandoned
         assert probe.pause(False).success
-        wait(lambda: probe.last().get("state") in ("succeeded", "failed", "stopped"), 120.0, "the end of the run",
-             logs)
+        wait_until(lambda: probe.last().get("state") in ("succeeded", "failed", "stopped"), 120.0, "the end of the run",
+                   logs)
         run_wall = time.monotonic() - t_goal
         end = probe.last()
         phases = [v["phase"] for _, v in probe.status]
@@ -235,11 +227,11 @@ def test_controller_node_plans_executes_pauses_stops_and_ignores_foreign_plans(p
 
         # a second run (back to the start); stop it while the rod moves
         probe.send_goal(tuple(start))
-        wait(lambda: probe.last().get("state") == "executing" and probe.cmds and
-             np.linalg.norm(probe.cmds[-1][1]) > 0.02, 60.0, "the second run moving the rod", logs)
+        wait_until(lambda: probe.last().get("state") == "executing" and probe.cmds and
+                   np.linalg.norm(probe.cmds[-1][1]) > 0.02, 60.0, "the second run moving the rod", logs)
         assert probe.stop().success
         t_stop = probe.now()
-        wait(lambda: probe.now() > t_stop + 1.0, 30.0, "1 s after the stop", logs)
+        wait_until(lambda: probe.now() > t_stop + 1.0, 30.0, "1 s after the stop", logs)
         assert probe.last()["state"] == "stopped" and probe.last()["result"] == "stopped"
         assert all(np.all(v == 0.0) for t, v in probe.cmds if t > t_stop + 0.05)
         moved = _displacement(probe.rod, t_stop + 0.3, t_stop + 1.0)

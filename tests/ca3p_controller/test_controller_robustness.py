@@ -11,11 +11,11 @@ an exception.
 from __future__ import annotations
 
 import threading
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from ca3p_msgs_py.testing import wait_until
 
 rclpy = pytest.importorskip("rclpy")  # noqa: F841
 
@@ -138,22 +138,13 @@ class Probe:
 
         assert self.stop_client.wait_for_service(timeout_sec=15.0), "controller/stop did not appear"
         future = self.stop_client.call_async(Trigger.Request())
-        wait(future.done, 15.0, "the answer of controller/stop")
+        wait_until(future.done, 15.0, "the answer of controller/stop")
         return future.result()
 
     def close(self):
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
-
-
-def wait(cond, timeout: float, what: str, logs=None):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return
-        time.sleep(0.02)
-    raise AssertionError(f"timed out ({timeout} s) waiting for {what}" + (f"\n{logs()[-6000:]}" if logs else ""))
 
 
 def _push_plan(body, pose, plan_id: int):
@@ -187,14 +178,15 @@ def test_malformed_control_sequences_are_refused_with_the_field_named_and_the_ne
         return make
     probe.answers = [answer(kind) for kind, _ in BAD] + [answer(None)]
     try:
-        wait(lambda: probe.status and probe.target, 30.0, "controller status and sim state", logs)
-        wait(lambda: probe.goal_pub.get_subscription_count() > 0 and probe.node.count_clients(names.PLAN_SERVICE) > 0,
-             20.0, "the controller's goal subscription and /plan client")
+        wait_until(lambda: probe.status and probe.target, 30.0, "controller status and sim state", logs)
+        wait_until(lambda: probe.goal_pub.get_subscription_count() > 0
+                   and probe.node.count_clients(names.PLAN_SERVICE) > 0,
+                   20.0, "the controller's goal subscription and /plan client")
         start = probe.target[-1]
         probe.goal_pub.publish(pose_stamped((start[0], start[1] + 0.05, start[2]), 0))
         good = FIRST_ID + len(BAD)
-        wait(lambda: probe.last().get("state") == "executing" and probe.last().get("plan_id") == good, 90.0,
-             "the controller executing the good plan after the bad ones", logs)
+        wait_until(lambda: probe.last().get("state") == "executing" and probe.last().get("plan_id") == good, 90.0,
+                   "the controller executing the good plan after the bad ones", logs)
         messages = probe.messages()
         for kind, text in BAD:
             refused = [m for m in messages if "plan rejected" in m and text in m]
@@ -205,9 +197,9 @@ def test_malformed_control_sequences_are_refused_with_the_field_named_and_the_ne
         assert executed == {good}, executed  # none of the bad ones ran
         assert probe.last()["replans"] == len(BAD)
         n_cmds = len(probe.cmds)
-        wait(lambda: any(np.linalg.norm(v) > 0.01 for v in probe.cmds[n_cmds:]), 20.0, "the rod moving", logs)
+        wait_until(lambda: any(np.linalg.norm(v) > 0.01 for v in probe.cmds[n_cmds:]), 20.0, "the rod moving", logs)
         assert probe.stop().success
-        wait(lambda: probe.last().get("state") == "stopped", 20.0, "the stopped state", logs)
+        wait_until(lambda: probe.last().get("state") == "stopped", 20.0, "the stopped state", logs)
         assert controller.poll() is None, logs()
         free = max(float(np.linalg.norm(v)) for v in probe.cmds)
         assert free <= 0.1 + 1e-9, f"a command of {free} m/s, above free_speed"
@@ -234,12 +226,12 @@ def test_a_goal_the_target_already_meets_ends_in_success_with_nothing_executed(p
     assert processes.wait_for_log(planner, PLANNER_READY, 90.0), logs()
     probe = Probe(scene)
     try:
-        wait(lambda: probe.status and probe.target, 30.0, "controller status and sim state", logs)
-        wait(lambda: probe.goal_pub.get_subscription_count() > 0, 20.0, "the controller's goal subscription")
+        wait_until(lambda: probe.status and probe.target, 30.0, "controller status and sim state", logs)
+        wait_until(lambda: probe.goal_pub.get_subscription_count() > 0, 20.0, "the controller's goal subscription")
         here = probe.target[-1]
         probe.goal_pub.publish(pose_stamped((here[0] + 0.001, here[1], here[2]), 0))  # 1 mm away
-        wait(lambda: probe.last().get("state") in ("succeeded", "failed", "stopped"), 90.0, "the end of the run",
-             logs)
+        wait_until(lambda: probe.last().get("state") in ("succeeded", "failed", "stopped"), 90.0, "the end of the run",
+                   logs)
         end = probe.status[-1]
         assert end[1]["state"] == "succeeded" and end[1]["result"] == "success", end
         assert "already at the goal" in end[0], end
@@ -247,7 +239,7 @@ def test_a_goal_the_target_already_meets_ends_in_success_with_nothing_executed(p
         assert not any(v["state"] == "executing" for _, v in probe.status)
         assert controller.poll() is None and planner.poll() is None, logs()
         n = len(probe.status)
-        wait(lambda: len(probe.status) > n + 10, 20.0, "the controller's status going on", logs)
+        wait_until(lambda: len(probe.status) > n + 10, 20.0, "the controller's status going on", logs)
         assert probe.last()["state"] == "succeeded"
     except AssertionError:
         print(logs()[-12000:])
