@@ -235,7 +235,9 @@ def test_a_goal_the_target_already_meets_ends_in_success_with_nothing_executed(p
         end = probe.status[-1]
         assert end[1]["state"] == "succeeded" and end[1]["result"] == "success", end
         assert "already at the goal" in end[0], end
-        assert 1 in probe.paths, probe.paths  # the planner's answer: a 1-step plan
+        # the planner's answer, a 1-step plan, comes on its own latched topic from another process: it may
+        # reach the probe after the controller's status does
+        wait_until(lambda: 1 in probe.paths, 20.0, "the planner's 1-step plan/path", logs)
         assert not any(v["state"] == "executing" for _, v in probe.status)
         assert controller.poll() is None and planner.poll() is None, logs()
         n = len(probe.status)
