@@ -9,7 +9,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
 
-.PHONY: all venv test lint unit demo bench clean
+.PHONY: all venv warm test lint unit demo bench clean
 
 all: test
 
@@ -25,12 +25,16 @@ $(STAMP): requirements.txt constraints.txt $(SETUPS)
 lint: $(STAMP)
 	$(VENV)/bin/ruff check $(PACKAGES) tests
 
+## compile the planner's kernels into numba's cache (or load them), so that no test pays it inside a timeout
+warm: $(STAMP)
+	$(PY) -m ca3p_planner.jit
+
 ## the whole test suite (lint first); the README's test command
-test: lint
+test: lint warm
 	$(PY) -m pytest tests
 
 ## fast tests only (no ROS graph, no closed loop)
-unit: $(STAMP)
+unit: warm
 	$(PY) -m pytest tests -m "not ros and not slow"
 
 ## the main job: see README

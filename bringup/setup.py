@@ -32,6 +32,7 @@ setup(
             "ca3p-bringup = ca3p_bringup.bringup:main",
             "ca3p-perception-bench = ca3p_bringup.perception_bench:main",
             "ca3p-sweep = ca3p_bringup.sweep:main",
+            "ca3p-plan-latency = ca3p_bringup.plan_latency:main",
         ],
     },
 )

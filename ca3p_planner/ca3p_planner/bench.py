@@ -42,7 +42,8 @@ FAIL_TIME, FAIL_LENGTH = 130.0, 2.0
 EPILOG = """\
 DIR/results.json: {"machine": {cpu, cores, python, numpy, platform}, "caps": {time_limit_s, max_nodes,
   goal_bias, switch_penalty_m, switch_in_contact}, "jobs": J, "seed": S, "trials": [{scene, planner, trial, seed,
-  success, planned, validated (true/false, null without a validator), violations, planning_time_s, path_length_m,
+  success, planned, validated (true/false, null without a validator), violations, warm_up_s (kernels, before the
+  clock), planning_time_s, path_length_m,
   nodes, face_switches, obstacles_moved, max_obstacle_displacement_m, final_position_error_m, final_angle_error_rad,
   failure (null, "timeout", "no_path", "invalid_plan: KIND ...", "error: ...")}, ...]}
 DIR/table.md: Table I layout, ours beside the paper's. DIR/boxplots.png: Fig. 7 layout (failures drawn at
@@ -66,15 +67,17 @@ def machine_info() -> dict:
 
 
 def run_trial(task: dict) -> dict:
-    """One trial in this (fresh) process: load the scene, plan, validate (timed from the scene load;
-    module imports are not counted)."""
+    """One trial in this (fresh) process: load the scene, plan, validate (timed from the scene load; module
+    imports and the kernels' warm-up, from numba's cache or compiled, come before the clock)."""
     from ca3p_msgs_py.scene_io import load_scene
 
+    from . import jit
     from .planner import plan
 
+    warm = jit.warm_up()
     t0 = time.perf_counter()
-
     rec = {k: task[k] for k in ("scene", "planner", "trial", "seed")}
+    rec["warm_up_s"] = warm.seconds
     rec.update(success=False, planned=False, validated=None, violations=None, failure=None)
     try:
         scene = load_scene(task["scene"])

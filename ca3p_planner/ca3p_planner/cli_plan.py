@@ -9,14 +9,17 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from contextlib import nullcontext
 from pathlib import Path
 
 from ca3p_msgs_py.errors import PlanningError, SceneError
 from ca3p_msgs_py.plan import PLAN_FORMAT
 from ca3p_msgs_py.scene_io import load_scene, shipped_scene_names
 
+from . import jit
 from .planner import plan
 from .problem import PLANNERS, PlannerOptions
+from .profiling import format_table, profiled, write_profile
 
 EPILOG = f"""\
 output (--out): a {PLAN_FORMAT} JSON file (schema: ca3p_msgs_py.plan.PLAN_JSON_SCHEMA):
@@ -28,7 +31,8 @@ output (--out): a {PLAN_FORMAT} JSON file (schema: ca3p_msgs_py.plan.PLAN_JSON_S
               "obstacles": {{NAME: [x, y, theta], ...}}}}, ...]}}
   Step k holds the pose at k and the input applied from k to k+1; the last step has zero inputs.
   Units SI, poses in the world (table) frame; obstacles = every movable obstacle's predicted pose.
-stdout: one JSON line {{"ok", "code", "planning_time_s", "nodes", "path_length_m", ...}}.
+stdout: one JSON line {{"ok", "code", "warm_up_s", "planning_time_s", "nodes", "path_length_m", ...}}; warm_up_s:
+  the compiled kernels loaded from numba's cache (or compiled), before the planning clock starts.
 exit status: 0 plan written; 1 no plan within the caps; 2 bad input (message on stderr).
 shipped scenes: {", ".join(shipped_scene_names())}
 """
@@ -67,6 +71,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="goal pose in world (m, m, rad); default: the scene's goal")
     p.add_argument("--out", required=True, type=Path, help="where to write the plan JSON")
     p.add_argument("--png", type=Path, default=None, help="also draw the plan into this PNG")
+    p.add_argument("--profile", type=Path, default=None, metavar="OUT",
+                   help="time each search step and each kernel call; write them as JSON to OUT and print the "
+                        "table on stderr (the timers cost some planning time)")
     p.add_argument("--tree-png", type=Path, default=None,
                    help="also draw the search tree into this PNG (written with or without a plan: where it got stuck)")
     return p
@@ -79,17 +86,25 @@ def main(argv=None) -> int:
     except ValueError as exc:
         print(f"ca3p-plan: {exc}", file=sys.stderr)
         return 2
+    warm = jit.warm_up()
+    print(f"ca3p-plan: {warm.summary()}", file=sys.stderr)
     try:
         scene = load_scene(args.scene)
-        result = plan(scene, args.planner, options, start=args.start, goal=args.goal, keep_tree=bool(args.tree_png))
+        with profiled() if args.profile else nullcontext() as prof:
+            result = plan(scene, args.planner, options, start=args.start, goal=args.goal,
+                          keep_tree=bool(args.tree_png))
     except SceneError as exc:
         print(f"ca3p-plan: invalid scene: {exc}", file=sys.stderr)
         return 2
     except PlanningError as exc:
         print(f"ca3p-plan: {exc.code.value}: {exc.message}", file=sys.stderr)
         return 2
-    summary = {"ok": result.ok, "code": result.code.value,
+    summary = {"ok": result.ok, "code": result.code.value, "warm_up_s": warm.seconds,
                **{k: v for k, v in result.stats.items() if not isinstance(v, dict)}}
+    if prof is not None:
+        report = write_profile(prof, result.stats.get("planning_time_s", 0.0), result.stats.get("nodes", 0),
+                               args.profile)
+        print(format_table(report), file=sys.stderr)
     if args.tree_png:
         from .plan_plot import save_tree_png
 

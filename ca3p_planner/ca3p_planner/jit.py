@@ -68,3 +68,24 @@ def warm_up() -> WarmUp:
     return WarmUp(seconds=seconds, signatures={n: len(k.signatures) for n, k in ks.items()},
                   cache_hits={n: sum(k.stats.cache_hits.values()) for n, k in ks.items()},
                   compiled={n: sum(k.stats.cache_misses.values()) for n, k in ks.items()})
+
+
+def main(argv=None) -> int:
+    """``python -m ca3p_planner.jit [--json]``: warm (compile or load) every kernel and say what it took."""
+    import argparse
+    import json
+
+    p = argparse.ArgumentParser(prog="python -m ca3p_planner.jit", description=main.__doc__)
+    p.add_argument("--json", action="store_true", help="print the WarmUp record as one JSON line")
+    args = p.parse_args(argv)
+    report = warm_up()
+    if args.json:
+        print(json.dumps({"seconds": report.seconds, "signatures": report.signatures,
+                          "cache_hits": report.cache_hits, "compiled": report.compiled}))
+    else:
+        print(f"ca3p_planner.jit: {report.summary()}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -50,7 +50,7 @@ class PlannerNode(Node):
         self.template = load_scene(values["scene_file"])
         settings = settings_from(values)
         self.service = PlanningService(self.template, settings)
-        self.service.warm_up()
+        warm = self.service.warm_up()
         self._last_plan_id = 0
         self.path_pub = self.create_publisher(Path, names.PLAN_PATH, LATCHED_QOS)
         self.control_pub = self.create_publisher(JointTrajectory, names.PLAN_CONTROL, LATCHED_QOS)
@@ -61,7 +61,7 @@ class PlannerNode(Node):
         self.create_service(GetPlan, names.PLAN_SERVICE, self.on_plan, qos_profile=SERVICE_QOS,
                             callback_group=ReentrantCallbackGroup())
         self.get_logger().info(f"{READY_LOG}: scene {self.template.name}, planner {settings.planner}, "
-                               f"time limit {settings.time_limit_s} s")
+                               f"time limit {settings.time_limit_s} s; {warm}")
 
     def on_parameters(self, changed: dict) -> None:
         """Accepted changes (checked against ``TABLE``): the next request plans with them."""

@@ -16,7 +16,6 @@ limit counts wall time.
 from __future__ import annotations
 
 import gc
-import math
 import threading
 from dataclasses import dataclass, replace
 from multiprocessing import resource_tracker
@@ -120,6 +119,19 @@ def _run(scene: Scene, planner: str, options: PlannerOptions, start, goal, toler
     """Worker-process entry: check the problem and plan (PlanningError passes through)."""
     scene = replace(scene, goal=replace(scene.goal, tolerance=tolerance))
     return plan(scene, planner, options, start, goal)
+
+
+def _warm_up_kernels() -> str:
+    """Worker-process entry: import the planner and compile or load its kernels (ca3p_planner.jit)."""
+    from . import jit, planner  # noqa: F401 - the import is part of the warm-up
+
+    return jit.warm_up().summary()
+
+
+def _warm_worker() -> tuple[Worker, str]:
+    """A fresh worker with the planner's kernels warm, and what the warm-up took."""
+    worker = Worker()
+    return worker, worker.call(_warm_up_kernels)
 
 
 class PlanningService:
@@ -247,19 +259,23 @@ class PlanningService:
         for attempt in range(2):
             if self._closed:
                 raise RuntimeError("the planning service is closed")
-            worker = self._worker = self._worker or Worker()
             try:
-                return worker.call(_run, *args)
+                if self._worker is None:
+                    self._worker, _ = _warm_worker()
+                return self._worker.call(_run, *args)
             except WorkerDied:
                 self._worker = None  # the worker died (killed?): start a fresh one once
                 if attempt:
                     raise
         raise AssertionError("unreachable")
 
-    def warm_up(self) -> None:
-        """Start the worker process and import the planner there (so the first request is not slower)."""
-        self._worker = self._worker or Worker()
-        self._worker.call(math.sqrt, 1.0)
+    def warm_up(self) -> str:
+        """Start the worker process and warm the compiled kernels there (so the first request is not slower);
+        the warm-up's summary, for the node's log."""
+        if self._worker is None:
+            self._worker, summary = _warm_worker()
+            return summary
+        return "kernels already warm"
 
     def close(self) -> None:
         """End the worker (a plan still running with it: its request answers ``busy``); no new one starts."""
