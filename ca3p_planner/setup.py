@@ -31,6 +31,7 @@ setup(
             "ca3p-planner-node = ca3p_planner.node:main",
             "ca3p-plan = ca3p_planner.cli_plan:main",
             "ca3p-bench = ca3p_planner.bench:main",
+            "ca3p-bench-compare = ca3p_planner.bench_compare:main",
         ],
     },
 )

@@ -14,7 +14,8 @@ PACKAGES = {"ca3p_msgs_py": "ca3p_msgs_py", "ca3p_planner": "ca3p_planner", "ca3
 #: imported module -> its rosdep key (ros/rosdistro rosdep/python.yaml, or a ROS package name); None: no key,
 #: installed by pip (the README's pip-only list)
 ROSDEP_KEYS = {
-    "numpy": "python3-numpy", "numba": "python3-numba", "scipy": "python3-scipy", "yaml": "python3-yaml", "matplotlib": "python3-matplotlib",
+    "numpy": "python3-numpy", "numba": "python3-numba", "scipy": "python3-scipy", "yaml": "python3-yaml",
+    "matplotlib": "python3-matplotlib",
     "PIL": "python3-pil", "cv2": "python3-opencv", "pybullet": "python3-pybullet-pip",
     "pybullet_utils": "python3-pybullet-pip", "osqp": None, "mcap": None,
     "rclpy": "rclpy", "ament_index_python": "ament_index_python", "std_msgs": "std_msgs",
