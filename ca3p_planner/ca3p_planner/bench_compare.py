@@ -1,24 +1,29 @@
-"""``ca3p-bench-compare``: ``ca3p-bench`` results of several code versions side by side, as ratios.
+r"""``ca3p-bench-compare``: ``ca3p-bench`` results of several code versions side by side, as ratios.
 
 Each ``LABEL=DIR`` is one ``ca3p-bench`` output folder (its ``results.json``); the first is the reference.
 Per scene and planner: validated trials, median planning time (s) and its ratio to the reference's
 (reference / this: above 1 is faster), median ms per node, mean path length of the validated trials, and
 whether the trials found the same plans as the reference's (same seed: equal node count and path length to
 1e-9 m). Several folders with the same label (repeated runs of one version) pool their times per trial: a
-trial's time is then its median over the runs. Prints a Markdown table; ``--json`` writes the figures.
+trial's time is then its median over the runs. ``--group REGEX`` pools scenes by the part of their name the
+pattern matches (``random_b\d+`` puts the random scenes of one box count together). Prints a Markdown table;
+``--json`` writes the figures.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import statistics
 import sys
 from pathlib import Path
 
 
-def load_runs(specs: list[str]) -> dict[str, list[dict]]:
-    """``{label: [trial, ...]}`` from ``LABEL=DIR`` specs; repeated labels are pooled (per-trial median time)."""
+def load_runs(specs: list[str], group: str | None = None) -> dict[str, list[dict]]:
+    """``{label: [trial, ...]}`` from ``LABEL=DIR`` specs; repeated labels are pooled (per-trial median time).
+    With ``group`` (a regex) each trial's ``scene`` becomes the part of the scene's name it matches, and its
+    ``seed`` the pair (scene file, seed), so trials of different scenes stay apart."""
     pooled: dict[str, dict[tuple, list[dict]]] = {}
     for spec in specs:
         label, sep, folder = spec.partition("=")
@@ -26,6 +31,10 @@ def load_runs(specs: list[str]) -> dict[str, list[dict]]:
             raise ValueError(f"expected LABEL=DIR, got {spec!r}")
         doc = json.loads((Path(folder) / "results.json").read_text())
         for t in doc["trials"]:
+            if group:
+                name = Path(t["scene"]).stem
+                match = re.search(group, name)
+                t = dict(t, scene=match.group(0) if match else name, seed=(name, t["seed"]))
             pooled.setdefault(label, {}).setdefault((t["scene"], t["planner"], t["seed"]), []).append(t)
     out = {}
     for label, trials in pooled.items():
@@ -91,10 +100,12 @@ def markdown(rows: list[dict]) -> str:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="ca3p-bench-compare", description=__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+", metavar="LABEL=DIR", help="ca3p-bench output folders; the first is the reference")
+    p.add_argument("--group", default=None, metavar="REGEX",
+                   help="pool scenes by the part of their name REGEX matches (e.g. 'random_b\\d+')")
     p.add_argument("--json", type=Path, default=None, help="also write the rows as JSON")
     args = p.parse_args(argv)
     try:
-        rows = compare(load_runs(args.runs))
+        rows = compare(load_runs(args.runs, args.group))
     except (OSError, ValueError, KeyError) as exc:
         print(f"ca3p-bench-compare: {exc}", file=sys.stderr)
         return 2

@@ -32,3 +32,15 @@ def test_ratios_pooling_and_same_plans(tmp_path, capsys):
 def test_a_spec_without_a_label_is_refused(tmp_path, capsys):
     assert main([str(tmp_path)]) == 2
     assert "LABEL=DIR" in capsys.readouterr().err
+
+
+def test_group_pools_scenes_by_the_part_of_their_name_the_pattern_matches(tmp_path):
+    folder = tmp_path / "r"
+    folder.mkdir()
+    trials = [{"scene": f"/x/random_b{k:02d}_f0.00_s{s:04d}.json", "planner": "ca3p", "trial": 0, "seed": 1,
+               "success": True, "planned": True, "planning_time_s": 0.1 * k, "nodes": 100, "path_length_m": 0.5}
+              for k in (3, 12) for s in (1, 2)]
+    (folder / "results.json").write_text(json.dumps({"trials": trials}))
+    rows = compare(load_runs([f"a={folder}"], group=r"random_b\d+"))
+    assert [(r["scene"], r["trials"]) for r in rows] == [("random_b03", 2), ("random_b12", 2)]
+    assert rows[1]["median_ms_per_node"] > rows[0]["median_ms_per_node"]
