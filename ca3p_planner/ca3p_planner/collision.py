@@ -32,18 +32,37 @@ def _as_float(x) -> np.ndarray:
 
 def _c(x) -> np.ndarray:
     """``x`` as the kernels take it: C-contiguous, writeable float64 (a read-only view would compile anew)."""
-    return np.require(x, np.float64, "CW")
+    a = np.asarray(x, dtype=np.float64)
+    return a if a.flags.c_contiguous and a.flags.writeable else np.array(a, order="C")
+
+
+def _broadcast_shape(shapes) -> tuple[int, ...]:
+    """``np.broadcast_shapes`` for the few short shapes here, without its overhead (it dominated small calls)."""
+    ndim = max(len(s) for s in shapes)
+    out = []
+    for axis in range(-ndim, 0):
+        sizes = {s[axis] for s in shapes if len(s) >= -axis} - {1}
+        if len(sizes) > 1:
+            raise ValueError(f"shapes {shapes} do not broadcast")
+        out.append(sizes.pop() if sizes else 1)
+    return tuple(out)
 
 
 def _stacks(*arrays_and_tails):
     """Broadcast ``(array, n_tail_dims)`` pairs over their leading dimensions: the batch shape and each array
     as a C-contiguous float64 stack ``(N, *tail)``."""
-    arrays = [(_as_float(a), n) for a, n in arrays_and_tails]
-    batch = np.broadcast_shapes(*(a.shape[: a.ndim - n] for a, n in arrays))
+    arrays = [_as_float(a) for a, _ in arrays_and_tails]
+    tails = [a.shape[a.ndim - n:] for a, (_, n) in zip(arrays, arrays_and_tails)]
+    leads = [a.shape[: a.ndim - len(t)] for a, t in zip(arrays, tails)]
+    batch = leads[0] if all(lead == leads[0] for lead in leads) else _broadcast_shape(leads)
     stacks = []
-    for a, n in arrays:
-        tail = a.shape[a.ndim - n:]
-        stacks.append(_c(np.broadcast_to(a, batch + tail).reshape((-1, *tail))))
+    for a, tail, lead in zip(arrays, tails, leads):
+        if lead == batch:
+            stacks.append(_c(a.reshape((-1, *tail))))
+        else:  # one copy, broadcast by numpy's assignment
+            out = np.empty(batch + tail)
+            out[...] = a
+            stacks.append(out.reshape((-1, *tail)))
     return batch, stacks
 
 

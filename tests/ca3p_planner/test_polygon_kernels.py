@@ -108,6 +108,8 @@ def test_batched_sat_and_distances_match_reference():
         close(col.sat_depth(a, b), ref.sat_depth(a, b))
         close(col.polygon_distance(a, b), ref.polygon_distance(a, b))
     assert list(col.overlaps(p, q)) == list(ref.overlaps(p, q))
+    with pytest.raises(ValueError):
+        col.sat_depth(p[:3], q[:4])
     empty = p[:0]
     assert col.sat_depth(empty, q[:0]).shape == (0,) and col.separation_distance(q[:1], empty).shape == (0,)
 
