@@ -11,6 +11,8 @@ with the target); sends the scene's goal on ``goal_pose``; follows the run
 without a sim; time in sim time, wall time without a sim) with a live progress line; then stops every
 process (SIGINT, SIGTERM, SIGKILL; the recorder last, so the file is closed and complete), removes only
 unlocked Fast DDS shared memory, and writes ``summary.json``, ``paths.png`` and ``camera.gif`` in ``--out``
+(the recorder's ``metadata.yaml`` beside ``run.mcap`` makes ``--out`` a rosbag2 bag; where the recorder was
+killed before writing it, the bringup writes it from the file)
 (``summary.json`` whole or not at all: where it cannot be written, a full disk, the summary goes to
 stderr and the exit code stays).
 
@@ -38,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from . import run_monitor as rm
+from .bag_metadata import ensure_bag_metadata
 from .bringup_config import BringupConfig, BringupError, parse_command_line, ready_requirements
 from .node_set import NodeSet
 from .recorder import EXIT_DISK_FULL, EXIT_WRITE_FAILED
@@ -336,6 +339,9 @@ class Bringup:
             self.executor.shutdown(timeout_sec=1.0)
         codes = self.nodes.stop()
         removed = clean_shared_memory()
+        note = ensure_bag_metadata(self.cfg.record)  # the recorder writes it; killed, it could not
+        if note:
+            print(f"[bringup] {note}", flush=True)
         with self.lock:
             if self.monitor.outcome is None:
                 self.monitor.end(False, "ended", code, "the bringup ended before the run did")

@@ -5,7 +5,13 @@ It subscribes every requested topic, or with ``--all`` every topic it discovers
 ``/rosout``, ``/parameter_events`` left out), once the topic has a publisher, with the QoS
 rosbag2 chooses for the publishers' offers (:func:`ca3p_bringup.ros_qos.request_for_offers`). Messages are
 taken as serialized bytes (``raw=True``) and written as they came: no deserialize/serialize
-round trip. ``log_time`` is the DDS receive time, ``publish_time`` the source time stamp.
+round trip. ``log_time`` is when the message arrived: the node's clock at that moment when it runs
+with ``use_sim_time`` (sim time, as ``ros2 bag record --use-sim-time``; the bringup sets it when the
+sim runs), else the DDS receive time (wall clock); ``publish_time`` is the DDS source time stamp.
+
+Bag: on close it writes ``metadata.yaml`` (rosbag2 Jazzy, :mod:`ca3p_bringup.bag_metadata`) beside
+the file, so the folder opens as a rosbag2 bag (``rosbags``; ``ros2 bag info``/``play`` expected to
+as well), unless a ``metadata.yaml`` there describes another file or ``--no-bag-metadata`` is given.
 
 Images: by default a ``sensor_msgs/msg/Image`` topic ``<topic>`` is stored losslessly as
 ``sensor_msgs/msg/CompressedImage`` on ``<topic>/compressed`` (image_transport's
@@ -43,7 +49,9 @@ import threading
 import time
 
 import rclpy
+from ca3p_msgs_py.environment import apply_to_current_process
 from ca3p_msgs_py.process import StopEvent
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -81,7 +89,8 @@ class RecordNode(Node):
     ``recorder``: an open :class:`Recorder` to write to instead of creating one at ``path``
     (then this node does not close it). ``exclude``: regular expressions of topics never recorded.
     ``compress_images``, ``png_level``: image storage (module docstring). ``recorder_options``:
-    keyword arguments of :class:`Recorder` (``chunk_size``, ``flush_period_s``, ``compression``).
+    keyword arguments of :class:`Recorder` (``chunk_size``, ``flush_period_s``, ``compression``,
+    ``bag_metadata``: write ``metadata.yaml`` on close, default on when this node opens the file).
     """
 
     def __init__(self, path=None, topics: list[str] | None = None, *, recorder: Recorder | None = None,
@@ -92,7 +101,10 @@ class RecordNode(Node):
         if (path is None) == (recorder is None):
             raise ValueError("give exactly one of path and recorder")
         self._owns_recorder = recorder is None
-        self.recorder = recorder or Recorder(path, **(recorder_options or {}))
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        options = {"bag_metadata": True, **(recorder_options or {})}
+        options["metadata"] = {"log_time": "sim" if self.sim_time else "wall", **options.get("metadata", {})}
+        self.recorder = recorder or Recorder(path, **options)
         self.requested = None if topics is None else {self.resolve_topic_name(t) for t in topics}
         self._exclude = [re.compile(p) for p in exclude]
         self.compress_images, self.png_level = bool(compress_images), int(png_level)
@@ -104,8 +116,9 @@ class RecordNode(Node):
         self.failure: WriteFailed | None = None  # set when the file could not be written: recording stopped
         self._lock = threading.Lock()
         self.scan()
-        self.create_timer(float(rescan_period_s), self.scan)
-        self.create_timer(max(0.05, self.recorder.flush_period_s / 2.0), self._maybe_flush)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)  # discovery and flushing go on before the first /clock
+        self.create_timer(float(rescan_period_s), self.scan, clock=steady)
+        self.create_timer(max(0.05, self.recorder.flush_period_s / 2.0), self._maybe_flush, clock=steady)
         self.get_logger().info(f"recording to {self.recorder.path} "
                                f"({'all topics' if self.requested is None else sorted(self.requested)})")
 
@@ -124,18 +137,20 @@ class RecordNode(Node):
         for topic, types in self.get_topic_names_and_types():
             if topic in self.entries or topic in self._unrecordable or not types or not self._wanted(topic):
                 continue
-            offers = [info.qos_profile for info in self.get_publishers_info_by_topic(topic)]
+            infos = self.get_publishers_info_by_topic(topic)
+            offers = [info.qos_profile for info in infos]
             if not offers:
                 continue
             if len(types) > 1:
                 self.get_logger().warning(f"{topic} has several types {types}; recording {types[0]}")
             try:
-                self._subscribe(topic, types[0], offers)
+                digest = next((str(i.topic_type_hash) for i in infos if i.topic_type == types[0]), "")
+                self._subscribe(topic, types[0], offers, digest)
             except (ImportError, AttributeError, LookupError, ValueError) as exc:  # type not installed here
                 self.get_logger().error(f"cannot record {topic} [{types[0]}]: {exc}")
                 self._unrecordable.add(topic)
 
-    def _subscribe(self, topic: str, type_name: str, offers) -> None:
+    def _subscribe(self, topic: str, type_name: str, offers, type_hash: str = "") -> None:
         msg_class = _import_type(type_name)
         records = [record_from_profile(p) for p in offers]
         compress = self.compress_images and type_name == IMAGE_TYPE
@@ -143,7 +158,7 @@ class RecordNode(Node):
             channel = self.recorder.add_channel(topic.rstrip("/") + "/compressed", COMPRESSED_TYPE, records,
                                                 {"ca3p_original_topic": topic, "ca3p_original_type": IMAGE_TYPE})
         else:
-            channel = self.recorder.add_channel(topic, type_name, records)
+            channel = self.recorder.add_channel(topic, type_name, records, type_hash_rihs=type_hash)
         entry = _Entry(topic, type_name, channel, compress, records)
         self.entries[topic] = entry
         qos = request_for_offers(offers)
@@ -154,8 +169,9 @@ class RecordNode(Node):
 
     # ------------------------------------------------------------------ messages
     def _on_message(self, entry: _Entry, data: bytes, info: dict) -> None:
-        log_ns = int(info.get("received_timestamp") or 0) or time.time_ns()
-        pub_ns = int(info.get("source_timestamp") or 0) or log_ns
+        wall_ns = int(info.get("received_timestamp") or 0) or time.time_ns()
+        log_ns = self.get_clock().now().nanoseconds if self.sim_time else wall_ns
+        pub_ns = int(info.get("source_timestamp") or 0) or wall_ns
         entry.received += 1
         try:
             if entry.compress:
@@ -215,6 +231,10 @@ class RecordNode(Node):
                 if self.failure is None:
                     self.failure = exc
                     self.get_logger().error(f"recording stopped: {exc}")
+            if self.recorder.metadata_path is not None:
+                self.get_logger().info(f"bag metadata {self.recorder.metadata_path}")
+            elif self.recorder.metadata_error:
+                self.get_logger().warning(self.recorder.metadata_error)
 
     def summary(self) -> str:
         """One line per channel: topic, type, messages written, bytes."""
@@ -284,6 +304,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--flush-period", type=float, default=1.0, help="longest time between chunk writes, s")
     p.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
     p.add_argument("--rescan-period", type=float, default=1.0, help="topic discovery period, s")
+    p.add_argument("--no-bag-metadata", action="store_true",
+                   help="do not write metadata.yaml (rosbag2) beside the file on close")
     return p
 
 
@@ -293,13 +315,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.all and args.topics:
         build_parser().error("give --topics or --all, not both")
     stop = StopEvent()  # set by the signal handlers
+    apply_to_current_process()  # the shipped Fast DDS profile: big images over shared memory, not lost
     rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     node = RecordNode(args.out, args.topics, exclude=tuple(args.exclude), compress_images=not args.no_compress_images,
                       png_level=args.png_level, rescan_period_s=args.rescan_period,
                       recorder_options={"chunk_size": args.chunk_size, "flush_period_s": args.flush_period,
-                                        "compression": args.compression})
+                                        "compression": args.compression, "bag_metadata": not args.no_bag_metadata})
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:

@@ -18,8 +18,14 @@ back to the end of its last complete chunk, so it reads like a killed recorder's
 damaged tail (the cut also gives the disk back the partial chunk), and raises :class:`WriteFailed`,
 which says how many messages the file keeps; every later call raises it again.
 
-Times are integer nanoseconds: ``log_time`` = when the recorder received the message (wall clock,
-as rosbag2), ``publish_time`` = when it was sent (the DDS source timestamp where known).
+Times are integer nanoseconds: ``log_time`` = when the recorder received the message (by the
+caller's clock: :mod:`ca3p_bringup.record_node` uses sim time when the run does, as ``ros2 bag record
+--use-sim-time``), ``publish_time`` = when it was sent (the DDS source timestamp where known).
+
+Bag: with ``bag_metadata=True``, :meth:`Recorder.close` also writes ``metadata.yaml`` beside the file
+(rosbag2's Jazzy schema, :mod:`ca3p_bringup.bag_metadata`), so the folder opens as a rosbag2 bag; after
+a write error it is written from what the cut file keeps. :attr:`Recorder.metadata_path` says where it
+went, :attr:`Recorder.metadata_error` why not.
 
 Example::
 
@@ -42,6 +48,7 @@ from pathlib import Path
 import mcap
 from mcap.writer import CompressionType, IndexType, Writer
 
+from .bag_metadata import MetadataRefused, TopicEntry, metadata_for_recording, write_bag_metadata
 from .qos_yaml import QosRecord, profiles_to_yaml
 from .schemas import SCHEMA_ENCODING, normalize_type, schema_text, type_hash
 
@@ -87,6 +94,8 @@ class ChannelInfo:
     bytes: int = 0
     first_log_ns: int | None = None
     last_log_ns: int | None = None
+    qos_profiles: tuple = ()
+    type_hash: str = ""
 
 
 class Recorder:
@@ -94,11 +103,12 @@ class Recorder:
 
     ``chunk_size``: bytes of messages per chunk (uncompressed); ``flush_period_s``: the longest
     a message waits in memory before its chunk is written; ``compression``: ``zstd``, ``lz4`` or
-    ``none``; ``metadata``: extra key/value strings for the ``ca3p_recording`` metadata record.
+    ``none``; ``metadata``: extra key/value strings for the ``ca3p_recording`` metadata record (and
+    the bag's ``custom_data``); ``bag_metadata``: write ``metadata.yaml`` on close (module docstring).
     """
 
     def __init__(self, path: str | Path, *, chunk_size: int = 1 << 20, flush_period_s: float = 1.0,
-                 compression: str = "zstd", metadata: dict[str, str] | None = None):
+                 compression: str = "zstd", metadata: dict[str, str] | None = None, bag_metadata: bool = False):
         if compression not in _COMPRESSION:
             raise ValueError(f"compression must be one of {sorted(_COMPRESSION)}, got {compression!r}")
         if chunk_size <= 0:
@@ -118,6 +128,10 @@ class Recorder:
                 "start_time_ns": str(time.time_ns())}
         info.update({str(k): str(v) for k, v in (metadata or {}).items()})
         self._writer.add_metadata("ca3p_recording", info)
+        self.bag_metadata = bool(bag_metadata)
+        self._custom_data = {"ca3p_writer": LIBRARY, **{str(k): str(v) for k, v in (metadata or {}).items()}}
+        self.metadata_path: Path | None = None
+        self.metadata_error: str | None = None
         self._schemas: dict[str, int] = {}
         self._channels: dict[tuple, ChannelInfo] = {}
         self._by_id: dict[int, ChannelInfo] = {}
@@ -134,11 +148,12 @@ class Recorder:
 
     # ------------------------------------------------------------------ channels
     def add_channel(self, topic: str, type_name: str, qos_profiles: list[QosRecord] | tuple = (),
-                    metadata: dict[str, str] | None = None) -> int:
+                    metadata: dict[str, str] | None = None, type_hash_rihs: str | None = None) -> int:
         """Register ``topic`` with message type ``type_name``; returns its channel id (the same id
         for the same topic, type and ``metadata``). ``metadata`` adds channel metadata keys (the
         recorder's PNG image channel on ``<topic>/compressed`` stays apart from a camera's own
-        ``CompressedImage`` topic of that name)."""
+        ``CompressedImage`` topic of that name). ``type_hash_rihs``: the type's RIHS01 hash as the
+        publishers' type support reports it (else the installed type description's)."""
         if not topic or not topic.startswith("/"):
             raise ValueError(f"topic {topic!r} must be an absolute ROS name (start with '/')")
         full_type = normalize_type(type_name)
@@ -152,13 +167,13 @@ class Recorder:
                 self._schemas[full_type] = self._writer.register_schema(
                     name=full_type, encoding=SCHEMA_ENCODING, data=schema_text(full_type).encode())
             meta = {"offered_qos_profiles": profiles_to_yaml(list(qos_profiles))}
-            digest = type_hash(full_type)
+            digest = type_hash_rihs if type_hash_rihs and type_hash_rihs.startswith("RIHS01_") else type_hash(full_type)
             if digest:
                 meta["topic_type_hash"] = digest
             meta.update(extra)
             cid = self._writer.register_channel(topic=topic, message_encoding=MESSAGE_ENCODING,
                                                 schema_id=self._schemas[full_type], metadata=meta)
-            info = ChannelInfo(cid, topic, full_type)
+            info = ChannelInfo(cid, topic, full_type, qos_profiles=tuple(qos_profiles), type_hash=digest or "")
             self._channels[key] = info
             self._by_id[cid] = info
             return cid
@@ -238,6 +253,25 @@ class Recorder:
                 raise self._fail(exc) from exc
             finally:
                 self._closed = True
+            self._write_bag_metadata()
+
+    def _write_bag_metadata(self, from_file: bool = False) -> None:
+        """``metadata.yaml`` beside the file (``bag_metadata``), from the counts or, after a write error,
+        from what the file keeps; a failure is kept in :attr:`metadata_error`, never raised."""
+        if not self.bag_metadata:
+            return
+        try:
+            if from_file:
+                self.metadata_path = metadata_for_recording(self.path, self._custom_data)
+                return
+            channels = list(self._by_id.values())
+            firsts = [c.first_log_ns for c in channels if c.first_log_ns is not None]
+            lasts = [c.last_log_ns for c in channels if c.last_log_ns is not None]
+            topics = [TopicEntry(c.topic, c.type_name, list(c.qos_profiles), c.type_hash, c.count) for c in channels]
+            self.metadata_path = write_bag_metadata(self.path, topics, min(firsts, default=0), max(lasts, default=0),
+                                                    {**self._custom_data, "ca3p_complete": "true"})
+        except (OSError, ValueError, MetadataRefused) as exc:
+            self.metadata_error = f"no {self.path.parent / 'metadata.yaml'}: {exc}"
 
     def _mark_good(self) -> None:
         """Everything written so far is complete records on disk."""
@@ -256,6 +290,7 @@ class Recorder:
         except OSError as cut:
             note = f"; its partial tail stays (cannot cut it: {cut.strerror})"
         self.failure = WriteFailed(self.path, exc, self._kept, self._good_offset, note)
+        self._write_bag_metadata(from_file=True)
         return self.failure
 
     def _check_open(self) -> None:

@@ -71,5 +71,5 @@ node_specs:
     node_name: ca3p_recorder
     params_file: ""
     seed_param: ""
-    sim_time: false
+    sim_time: true             # log time = sim time when the sim runs (replay paces by it)
     ready: {}
