@@ -7,6 +7,7 @@ object with those attributes), so they are used the same way by the node, the be
   contiguous ``uint8`` grey image (what the detector needs); :func:`image_to_rgb` into ``HxWx3``.
 - :func:`rgb_to_image_fields` encodes an ``HxWx3`` ``uint8`` array as ``rgb8`` fields
   (``data`` as ``array.array('B')``, the fast path rclpy accepts without copying element-wise).
+- :func:`compressed_to_rgb` decodes a ``sensor_msgs/CompressedImage`` (PNG or JPEG) into ``HxWx3``.
 - :func:`camera_from_info` checks a CameraInfo's intrinsics and returns ``(K, D)``.
 
 Every malformed input raises :class:`ImageError` (a ``ValueError``) naming the field.
@@ -76,6 +77,18 @@ def image_to_rgb(encoding: str, height: int, width: int, step: int, data) -> np.
     if enc == "rgb8":
         return np.ascontiguousarray(img)
     return cv2.cvtColor(np.ascontiguousarray(img), _TO_RGB[enc])
+
+
+def compressed_to_rgb(fmt: str, data) -> np.ndarray:
+    """RGB ``uint8 (H, W, 3)`` image from ``sensor_msgs/CompressedImage`` fields (image_transport's
+    ``compressed`` plugin: PNG or JPEG; ``format`` such as ``"rgb8; png compressed bgr8"``, ``"jpeg"``)."""
+    kind = str(fmt).split(";")[-1].split()[0].lower() if str(fmt).strip() else ""
+    if kind not in ("png", "jpeg", "jpg"):
+        raise ImageError(f"compressed image format {fmt!r} is not png or jpeg")
+    bgr = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), cv2.IMREAD_COLOR)  # 8-bit BGR whatever was coded
+    if bgr is None:
+        raise ImageError(f"compressed image data ({len(data)} bytes, format {fmt!r}) does not decode")
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 
 def msg_to_gray(msg) -> np.ndarray:

@@ -1,7 +1,9 @@
 """ROS 2 node: camera image + CameraInfo -> scene state (the only rclpy file of ca3p_perception).
 
-Subscribes ``camera/image_raw`` (``sensor_msgs/Image``) and ``camera/camera_info`` with sensor-data
-QoS (best effort, KEEP_LAST ``qos_depth``); publishes
+Subscribes ``camera/image_raw`` (``sensor_msgs/Image``), ``camera/image_raw/compressed``
+(``sensor_msgs/CompressedImage``, image_transport's ``compressed`` topic, what a bag of a run holds;
+``compressed_image``) and ``camera/camera_info`` with sensor-data QoS (best effort, KEEP_LAST
+``qos_depth``); a frame that arrives on both image topics (same stamp) is used once; publishes
 
 - ``scene/state`` (``visualization_msgs/MarkerArray``, ``ca3p_msgs_py.codecs.scene_markers``): one
   marker per body ever measured, ``header.stamp`` = the image stamp of that body's last
@@ -31,13 +33,13 @@ from ca3p_msgs_py.tabletop import load_tabletop
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from visualization_msgs.msg import MarkerArray
 
 from ca3p_msgs_py import names
 
 from .debug_image import annotate
-from .image_conv import ImageError, camera_from_info, image_to_rgb, rgb_to_image_fields
+from .image_conv import ImageError, camera_from_info, compressed_to_rgb, image_to_rgb, rgb_to_image_fields
 from .parameters import NODE_NAME, NODE_ONLY, TABLE, core_config
 from .pipeline import FrameResult, ScenePerception
 
@@ -55,6 +57,9 @@ class PerceptionNode(Node):
         qos = QoSProfile(depth=max(1, int(p["qos_depth"])), history=HistoryPolicy.KEEP_LAST,
                          reliability=ReliabilityPolicy.RELIABLE if p["qos_reliable"] else ReliabilityPolicy.BEST_EFFORT)
         self.create_subscription(Image, p["image_topic"], self.on_image, qos)
+        if p["compressed_image"]:
+            self.create_subscription(CompressedImage, p["image_topic"].rstrip("/") + "/compressed", self.on_compressed,
+                                     qos)
         self.create_subscription(CameraInfo, p["camera_info_topic"], self.on_info, qos)
         self.scene_pub = self.create_publisher(MarkerArray, p["scene_topic"], RELIABLE_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, RELIABLE_QOS)
@@ -62,6 +67,7 @@ class PerceptionNode(Node):
         self.info_problem = "no CameraInfo received yet"
         self.info_size = (0, 0)
         self.frames = 0
+        self._last_frame: tuple[int, str] | None = None  # (stamp ns, transport) of the last image used
         self.get_logger().info(f"perception for scene {self.scene.name!r}, world frame from {cfg.world.source}")
 
     def on_parameters(self, changed: dict) -> None:
@@ -88,13 +94,24 @@ class PerceptionNode(Node):
         self.core.set_intrinsics(K, D)
 
     def on_image(self, msg: Image) -> None:
+        self.take_image(msg, "raw", lambda: image_to_rgb(msg.encoding, msg.height, msg.width, msg.step, msg.data))
+
+    def on_compressed(self, msg: CompressedImage) -> None:
+        self.take_image(msg, "compressed", lambda: compressed_to_rgb(msg.format, msg.data))
+
+    def take_image(self, msg, transport: str, decode) -> None:
+        """Decode and process one frame, unless it came on the other transport already (that one used a frame
+        at least as new)."""
         t0 = time.perf_counter()
         stamp_ns = time_to_ns(msg.header.stamp)
+        if self._last_frame is not None and self._last_frame[1] != transport and stamp_ns <= self._last_frame[0]:
+            return
         try:
-            rgb = image_to_rgb(msg.encoding, msg.height, msg.width, msg.step, msg.data)
+            rgb = decode()
         except ImageError as exc:
             self.publish_status(stamp_ns, ERROR, f"image skipped: {exc}", {})
             return
+        self._last_frame = (stamp_ns, transport)
         if self.core.K is None:
             self.publish_status(stamp_ns, ERROR, f"image skipped: {self.info_problem}", {})
             return

@@ -25,6 +25,8 @@ TABLE = ParamTable(NODE_NAME, (
     scene_file_param("marker id -> body, heights, shapes"),
     tabletop_file_param("ArUco dictionary, marker sizes, camera pose"),
     Param("image_topic", names.CAMERA_IMAGE, "sensor_msgs/Image topic (rgb8, bgr8, mono8, ...)", read_only=True),
+    Param("compressed_image", True, "also take sensor_msgs/CompressedImage (PNG, JPEG) on <image_topic>/compressed, "
+          "image_transport's name (a played bag's images); a frame that came on both is used once", read_only=True),
     Param("camera_info_topic", names.CAMERA_INFO, "sensor_msgs/CameraInfo topic", read_only=True),
     Param("scene_topic", names.SCENE_STATE, "visualization_msgs/MarkerArray scene-state output", read_only=True),
     Param("debug_image_topic", names.PERCEPTION_DEBUG_IMAGE, "annotated debug image output", read_only=True),

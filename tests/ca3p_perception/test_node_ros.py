@@ -172,3 +172,85 @@ def test_node_reports_and_skips_bad_camera_info_corrupt_images_and_keeps_running
         rclpy.try_shutdown(context=context)
         code = per.stop()
     assert code == 0 or not per.killed, per.log_text()[-3000:]
+
+
+def test_node_takes_compressed_images_once_per_frame(tmp_path):
+    """``camera/image_raw/compressed`` (image_transport's topic, what a bag holds) is processed like the raw
+    topic; a frame that comes on both is processed once; a payload that does not decode is reported."""
+    import array
+
+    import cv2
+    import numpy as np
+    import rclpy
+    from ca3p_msgs_py.codecs.diagnostics import ERROR, find_status, status_level
+    from ca3p_msgs_py.codecs.time import ns_to_time
+    from ca3p_msgs_py.process import start_node
+    from ca3p_msgs_py.ros.qos import RELIABLE_QOS, qos_for
+    from ca3p_perception.node import STATUS_NAME
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import CameraInfo, CompressedImage, Image
+
+    from ca3p_msgs_py import names
+
+    per = start_node("ca3p-perception-node", name="perception", log_dir=tmp_path,
+                     ros_args=["-p", "scene_file:=paper_scene0", "-p", "qos_reliable:=true"])
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    try:
+        node = rclpy.create_node("perception_compressed", context=context)
+        ex = SingleThreadedExecutor(context=context)
+        ex.add_node(node)
+        diags = []
+        node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, diags.append, qos_for(names.DIAGNOSTICS))
+        raw_pub = node.create_publisher(Image, names.CAMERA_IMAGE, RELIABLE_QOS)
+        png_pub = node.create_publisher(CompressedImage, names.CAMERA_IMAGE + "/compressed", RELIABLE_QOS)
+        info_pub = node.create_publisher(CameraInfo, names.CAMERA_INFO, RELIABLE_QOS)
+        assert spin_until(ex, lambda: min(p.get_subscription_count() for p in (raw_pub, png_pub, info_pub)) > 0,
+                          20.0), per.log_text()
+        info = CameraInfo(width=64, height=48, k=[60.0, 0.0, 32.0, 0.0, 60.0, 24.0, 0.0, 0.0, 1.0])
+        grey = np.full((48, 64, 3), 90, np.uint8)
+        png = cv2.imencode(".png", grey)[1].tobytes()
+
+        def raw(stamp_s: int):
+            m = Image(width=64, height=48, encoding="rgb8", step=64 * 3)
+            m.header.stamp = ns_to_time(stamp_s * 1_000_000_000)
+            m.data = array.array("B", grey.tobytes())
+            return m
+
+        def compressed(stamp_s: int, data: bytes = png):
+            m = CompressedImage(format="rgb8; png compressed bgr8")
+            m.header.stamp = ns_to_time(stamp_s * 1_000_000_000)
+            m.data = array.array("B", data)
+            return m
+
+        def statuses(stamp_s: int, processed: bool | None = None):
+            out = [st for d in diags if d.header.stamp.sec == stamp_s
+                   for st in [find_status(d, STATUS_NAME)] if st is not None]
+            if processed is not None:
+                out = [st for st in out if any(kv.key == "time_per_frame_ms" for kv in st.values) == processed]
+            return out
+
+        def send_until(stamp_s: int, publish, processed: bool = True):
+            end = time.monotonic() + 15.0
+            while time.monotonic() < end:
+                info_pub.publish(info)
+                publish()
+                if spin_until(ex, lambda: statuses(stamp_s, processed), 0.3):
+                    return statuses(stamp_s, processed)[0]
+            return None
+
+        assert send_until(1, lambda: png_pub.publish(compressed(1))) is not None, per.log_text()
+        assert send_until(2, lambda: raw_pub.publish(raw(2))) is not None, per.log_text()
+        for _ in range(3):  # frame 2 again, on the other transport: already used
+            png_pub.publish(compressed(2))
+            spin_until(ex, lambda: False, 0.2)
+        assert send_until(3, lambda: png_pub.publish(compressed(3))) is not None, per.log_text()
+        assert len(statuses(2, processed=True)) == 1, [st.message for st in statuses(2)]
+        st = send_until(4, lambda: png_pub.publish(compressed(4, b"not a png")), processed=False)
+        assert st is not None and status_level(st) == ERROR and "does not decode" in st.message, per.log_text()
+        assert per.poll() is None, per.log_text()
+    finally:
+        rclpy.try_shutdown(context=context)
+        code = per.stop()
+    assert code == 0 or not per.killed, per.log_text()[-3000:]
