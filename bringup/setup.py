@@ -33,6 +33,7 @@ setup(
             "ca3p-perception-bench = ca3p_bringup.perception_bench:main",
             "ca3p-sweep = ca3p_bringup.sweep:main",
             "ca3p-plan-latency = ca3p_bringup.plan_latency:main",
+            "ca3p-replay-bench = ca3p_bringup.replay_bench:main",
         ],
     },
 )

@@ -5,6 +5,7 @@ every publisher is reliable, transient local only when every publisher is (then 
 sent before the recorder started are recorded too), otherwise best effort / volatile, which
 matches any publisher. :func:`offer_for_recorded` is rosbag2's rule for a player's publisher: the
 recorded offer when all recorded publishers agreed on it, else the default (reliable, volatile).
+:func:`player_offer` is what ``ca3p-replay`` offers: that, made reliable and deeper (see there).
 """
 
 from __future__ import annotations
@@ -16,6 +17,9 @@ from .qos_yaml import INFINITE_NS, QosRecord
 
 #: subscription depth of the recorder and publisher depth of the player
 DEFAULT_DEPTH = 10
+#: KEEP_LAST depth of the player's volatile publishers: a reliable subscriber may fall this many messages
+#: (2 s of 15 Hz images) behind before the oldest unacknowledged one is dropped for it
+PLAYER_DEPTH = 30
 
 
 def _name(policy) -> str:
@@ -82,3 +86,16 @@ def offer_for_recorded(records: list[QosRecord]) -> QoSProfile:
     # a latched topic keeps its depth so a late subscriber gets as much as it would have; else default depth
     depth = max(1, first.depth) if first.durability == "transient_local" else DEFAULT_DEPTH
     return profile_from_record(first, depth=depth)
+
+
+def player_offer(records: list[QosRecord]) -> QoSProfile:
+    """The replay's publisher profile for a channel recorded with ``records``: :func:`offer_for_recorded`,
+    but always reliable (a reliable offer matches best-effort and reliable subscribers alike, where a
+    recorded best-effort offer, the camera's, leaves a reliable subscriber unmatched: a lossless
+    subscriber can count every message played; best-effort subscribers still get best-effort
+    delivery) and, unless latched, :data:`PLAYER_DEPTH` deep at least."""
+    qos = offer_for_recorded(records)
+    qos.reliability = ReliabilityPolicy.RELIABLE
+    if qos.durability != DurabilityPolicy.TRANSIENT_LOCAL:
+        qos.depth = max(int(qos.depth), PLAYER_DEPTH)
+    return qos

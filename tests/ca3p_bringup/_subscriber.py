@@ -2,7 +2,8 @@
 
 For each ``sensor_msgs/Image``: its stamp sec, encoding, size, step and the SHA-256 of its data;
 for each ``/clock``: the time in ns; with ``--diagnostics``, the first status message of each
-``/diagnostics`` array. ``--reliable`` subscribes reliably (a lossless count). Prints ``ready``
+``/diagnostics`` array. ``--reliable`` subscribes reliably (a lossless count; ``--keep-all`` with
+KEEP_ALL history, so a burst cannot push a frame out of its queue either). Prints ``ready``
 once subscribed; exits after --seconds or after --images images and one more second, or on
 SIGINT/SIGTERM, writing --out.
 """
@@ -16,7 +17,7 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image
@@ -29,6 +30,7 @@ def main() -> int:
     p.add_argument("--images", type=int, default=10)
     p.add_argument("--seconds", type=float, default=30.0)
     p.add_argument("--reliable", action="store_true", help="reliable image and diagnostics subscriptions")
+    p.add_argument("--keep-all", action="store_true", help="with --reliable: KEEP_ALL history")
     p.add_argument("--diagnostics", action="store_true", help="also record /diagnostics")
     args = p.parse_args()
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
@@ -39,11 +41,14 @@ def main() -> int:
     images, clocks = [], []
     best_effort = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
     image_qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE) if args.reliable else best_effort
+    if args.reliable and args.keep_all:
+        image_qos = QoSProfile(depth=1, history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE)
     diagnostics = []
 
     def on_image(msg):
-        images.append({"sec": msg.header.stamp.sec, "encoding": msg.encoding, "width": msg.width,
-                       "height": msg.height, "step": msg.step, "sha256": hashlib.sha256(bytes(msg.data)).hexdigest()})
+        images.append({"sec": msg.header.stamp.sec, "nanosec": msg.header.stamp.nanosec, "encoding": msg.encoding,
+                       "width": msg.width, "height": msg.height, "step": msg.step,
+                       "sha256": hashlib.sha256(bytes(msg.data)).hexdigest()})
 
     node.create_subscription(Image, args.topic, on_image, image_qos)
     if args.diagnostics:

@@ -28,7 +28,7 @@ factor 1; the controller plans and tracks on perception's ``/scene/state`` (the 
 3. it reads back (:class:`~ca3p_bringup.bag_reader.Recording`) with the planned topics (``/plan/path``,
    ``/plan/control``) and the executed ones (``/pusher/cmd_vel``, ``/sim/scene/ground_truth``,
    ``/scene/state``), and the recorded plan decodes to a path that ends within the goal tolerance;
-4. ``ca3p-replay run.mcap --topics /camera/image_raw /camera/camera_info /clock --rate 2`` into a fresh
+4. ``ca3p-replay run.mcap --topics /camera/image_raw /camera/camera_info /clock --rate 1`` into a fresh
    ``ca3p-perception-node`` (``use_sim_time``, the bringup's parameters) whose ``scene/state`` a second
    ``ca3p-record`` records: at least :data:`MIN_MATCHED_FRAMES` image stamps appear in both, and at
    each every body measured in that frame has the same pose within :data:`POSE_TOL_M` /
@@ -70,7 +70,7 @@ MIN_MATCHED_FRACTION = 0.9  # of the recorded scene states
 POSE_TOL_M = 0.5e-3
 POSE_TOL_DEG = 0.2
 POSE_OK_FRACTION = 0.95  # of the matched (frame, body) pairs within POSE_TOL_*
-REPLAY_RATE = 2.0  # the replay runs at twice the recorded (wall) speed: the recorded sim ran at ~0.5 real time
+REPLAY_RATE = 1.0  # log time is sim time: the replay runs at the recorded sim's pace
 EXACT_FRACTION = 0.5  # of the pairs bit-identical (measured on ur5_tabletop: 83 %, the rest within 0.12 mm / 0.11°)
 
 PLANNED = ["/plan/path", "/plan/control"]
@@ -80,13 +80,14 @@ BRINGUP_ARGS = ["--scene", SCENE, "--seed", str(SEED), "--headless", "--camera-r
 
 
 def _deserialize(recording: Recording, topic: str):
+    """``(publish time ns, message)`` of ``topic``: the DDS source time (wall), where log time is sim time."""
     from ca3p_bringup.replay import _import_type
     from rclpy.serialization import deserialize_message
 
     out = []
     for schema, _channel, message in recording.iter_messages(topics=[topic]):
         name = schema.name if schema.name.count("/") == 2 else schema.name.replace("/", "/msg/")
-        out.append((message.log_time, deserialize_message(bytes(message.data), _import_type(name))))
+        out.append((message.publish_time, deserialize_message(bytes(message.data), _import_type(name))))
     return out
 
 
