@@ -10,11 +10,10 @@ with the target); sends the scene's goal on ``goal_pose``; follows the run
 (:class:`~ca3p_bringup.run_monitor.RunMonitor` on the sim's ground truth, or on perception's scene state
 without a sim; time in sim time, wall time without a sim) with a live progress line; then stops every
 process (SIGINT, SIGTERM, SIGKILL; the recorder last, so the file is closed and complete), removes only
-unlocked Fast DDS shared memory, and writes ``summary.json``, ``paths.png`` and ``camera.gif`` in ``--out``
-(the recorder's ``metadata.yaml`` beside ``run.mcap`` makes ``--out`` a rosbag2 bag; where the recorder was
-killed before writing it, the bringup writes it from the file)
-(``summary.json`` whole or not at all: where it cannot be written, a full disk, the summary goes to
-stderr and the exit code stays).
+unlocked Fast DDS shared memory, and writes ``summary.json`` (whole or not at all: where it cannot be written,
+a full disk, it goes to stderr), ``paths.png`` and, from the recording (:mod:`~ca3p_bringup.video`: not live),
+``camera.mp4`` and ``camera.gif`` in ``--out``, which the recorder's ``metadata.yaml`` makes a rosbag2 bag
+(the bringup writes that from the file where the recorder was killed).
 
 Exit codes: 0 goal reached, 1 goal not reached (controller failure, time limit), 2 bad arguments
 or scene, 3 a node died (the recorder too: reason ``disk full`` when it stopped because the disk
@@ -46,6 +45,7 @@ from .node_set import NodeSet
 from .recorder import EXIT_DISK_FULL, EXIT_WRITE_FAILED
 from .results import FrameSampler, format_summary, log_tail, save_summary, write_figures
 from .start_up import check_executables, start_up_checks
+from .video import write_media_best_effort
 
 CONTROLLER_STATUS = "ca3p_controller: execution"
 
@@ -105,7 +105,7 @@ class Bringup:
         n.create_subscription(MarkerArray, names.SCENE_STATE, self._on_scene_state, qos_for(names.SCENE_STATE))
         n.create_subscription(DiagnosticArray, names.DIAGNOSTICS, self._on_diagnostics, qos_for(names.DIAGNOSTICS))
         n.create_subscription(PathMsg, names.PLAN_PATH, self._on_path, qos_for(names.PLAN_PATH))
-        if self.cfg.camera_rate > 0:
+        if self.cfg.camera_rate > 0 and self.cfg.record is None:  # else the GIF comes from the recording
             n.create_subscription(Image, names.CAMERA_IMAGE, self._on_image, qos_for(names.CAMERA_IMAGE), raw=True)
         self.goal_pub = n.create_publisher(PoseStamped, names.GOAL_POSE, qos_for(names.GOAL_POSE))
         self.executor = SingleThreadedExecutor()
@@ -339,8 +339,7 @@ class Bringup:
             self.executor.shutdown(timeout_sec=1.0)
         codes = self.nodes.stop()
         removed = clean_shared_memory()
-        note = ensure_bag_metadata(self.cfg.record)  # the recorder writes it; killed, it could not
-        if note:
+        if note := ensure_bag_metadata(self.cfg.record):  # the recorder writes it; killed, it could not
             print(f"[bringup] {note}", flush=True)
         with self.lock:
             if self.monitor.outcome is None:
@@ -360,6 +359,8 @@ class Bringup:
             return summary
         write_figures(self.out, self.scene, f"{self.scene.name}: {summary['reason']} (exit {code})", executed, plans,
                       final, self.frames.frames, float(self.cfg.gif.get("frame_duration", 0.15)))
+        if self.cfg.record is not None and self.cfg.record.is_file() and self.cfg.camera_rate > 0:
+            write_media_best_effort(self.cfg.record, self.out, self.cfg.camera_rate, self.cfg.gif)
         return summary
 
 

@@ -3,11 +3,12 @@
 - :func:`write_summary`: ``summary.json`` (NaN and infinities written as ``null``), whole or not at
   all; :func:`save_summary` prints it on stderr where it cannot be written (a full disk);
 - :func:`plot_paths`: ``paths.png``, the table from above (``ca3p_msgs_py.plotting.draw_scene``: the
-  scene at its start poses, the goal footprint dashed) with the executed target path (ground truth,
+  scene at its start poses, the goal footprint dashed, in the legend) with the executed target path (ground truth,
   solid red), the planned paths (latest dashed blue, earlier ones faint) and the final footprints
   of the target and of every body that moved (dotted outlines);
 - :class:`FrameSampler` and :func:`write_gif`: ``camera.gif``, a short GIF of camera frames kept at a
-  low rate, downscaled, at most ``max_frames`` (when full, every other frame is dropped and the
+  low rate (from the recording after the run, :mod:`ca3p_bringup.video`, beside ``camera.mp4``; live
+  only where nothing is recorded), downscaled, at most ``max_frames`` (when full, every other frame is dropped and the
   sampling period doubles, so the GIF always spans the whole run);
 - :func:`write_figures`: both figures, best effort.
 """
@@ -87,6 +88,7 @@ def plot_paths(scene: Scene, path: str | Path, executed=(), planned=(), final_po
     fig, ax = plt.subplots(figsize=(6, 6), dpi=120)
     try:
         draw_scene(ax, scene)
+        ax.plot([], [], "--", color=COLOURS[scene.target.kind], lw=1.2, label="goal footprint")  # draw_scene's
         planned = [np.asarray(p, dtype=float).reshape(-1, 3) for p in planned if len(p)]
         for i, p in enumerate(planned):
             latest = i == len(planned) - 1
@@ -110,8 +112,7 @@ def plot_paths(scene: Scene, path: str | Path, executed=(), planned=(), final_po
                     label=None if labelled else "final footprints")
             labelled = True
         ax.set_title(title or f"{scene.name}: executed vs planned target path", fontsize=9)
-        if ex.size or planned:
-            ax.legend(loc="upper right", fontsize=7)
+        ax.legend(loc="upper right", fontsize=7)
         fig.tight_layout()
         fig.savefig(path)
     finally:
@@ -191,7 +192,8 @@ def write_figures(out: str | Path, scene: Scene, title: str, executed, planned, 
 def format_summary(s: dict, out: str | Path) -> str:
     """The end-of-run text of a summary dict (:meth:`RunMonitor.summary` plus the bringup's keys)."""
     out = Path(out)
-    files = [n for n in ("summary.json", "paths.png", "camera.gif") if (out / n).is_file()]
+    names = ("summary.json", "paths.png", "camera.mp4", "camera.gif", "metadata.yaml")
+    files = [n for n in names if (out / n).is_file()]
     rec = Path(s["recording"]) if s.get("recording") else None
     if rec is not None and rec.is_file():
         files.append(str(rec.relative_to(out)) if rec.is_relative_to(out) else str(rec))

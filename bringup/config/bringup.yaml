@@ -16,10 +16,10 @@ finish_wait: 5.0             # sim s, after the goal is reached, for the control
 stop_timeout: 10.0           # wall s each process gets after SIGINT before SIGTERM / SIGKILL
 progress_period: 5.0         # wall s between progress lines when stdout is not a terminal (a terminal: 0.2 s, \r)
 pose_rate: 20.0              # ground-truth poses kept per sim s (executed path, goal check)
-gif:
+gif:                         # camera.gif, from the recording after the run (camera.mp4 has every frame)
   period: 0.5                # sim s between frames kept (doubles when max_frames is reached)
   max_frames: 60
-  width: 160                 # px, frames are downscaled by an integer stride to at most this
+  width: 320                 # px, frames are downscaled by an integer stride to at most this (half the camera's)
   frame_duration: 0.15       # wall s per frame in the GIF
 
 # How each node is started and when it counts as ready (ROS-idiomatic: its node name is in the graph and
