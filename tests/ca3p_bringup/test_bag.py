@@ -120,6 +120,20 @@ def test_run_folder_is_a_rosbag2_bag_rosbags_reads(run_folder):
     assert figures["topics"] == set(topics)
 
 
+def test_bringup_writes_the_camera_video_from_the_recording(run_folder):
+    import cv2
+    from PIL import Image as PILImage
+
+    recorded = len(_stamps(Recording(run_folder / "run.mcap")))
+    cap = cv2.VideoCapture(str(run_folder / "camera.mp4"))
+    assert cap.isOpened(), sorted(p.name for p in run_folder.iterdir())
+    assert (cap.get(cv2.CAP_PROP_FRAME_WIDTH), cap.get(cv2.CAP_PROP_FRAME_HEIGHT), cap.get(cv2.CAP_PROP_FPS)) == \
+           (640, 480, 15.0)
+    assert cap.get(cv2.CAP_PROP_FRAME_COUNT) >= recorded > 50  # every image, held over any gap
+    with PILImage.open(run_folder / "camera.gif") as gif:
+        assert gif.size == (320, 240) and gif.n_frames > 5
+
+
 def test_type_hashes_are_the_type_supports(run_folder):
     """Each topic's ``type_description_hash`` is what rmw reports for a publisher of that type."""
     import rclpy
