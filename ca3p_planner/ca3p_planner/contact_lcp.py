@@ -19,7 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .lcp import LcpResult, solve_lcp
+from .kernels import contact_lcp as kc
+from .kernels.lcp import METHODS
+from .lcp import LcpResult
 
 PUSHER = -1
 TARGET = 0
@@ -65,12 +67,27 @@ class ContactSolution:
     result: LcpResult
 
 
-def _rows(centre, point, normal):
-    """World contact Jacobian rows ``[[n, r x n], [t, r x t]]`` (2, 3) with ``r = point - centre``."""
-    r = point - centre
-    t = np.array([normal[1], -normal[0]])
-    return np.array([[normal[0], normal[1], r[0] * normal[1] - r[1] * normal[0]],
-                     [t[0], t[1], r[0] * t[1] - r[1] * t[0]]])
+def _arrays(contacts: list[Contact], bodies: dict[int, BodyState]):
+    """The kernels' inputs (:mod:`ca3p_planner.kernels.contact_lcp`) and the unknown body ids, in body order."""
+    ids = sorted(bodies)
+    row = {b: i for i, b in enumerate(ids)}
+    nc, nb = len(contacts), len(ids)
+    a = np.array([row[c.a] for c in contacts], np.int64)
+    b = np.array([row[c.b] for c in contacts], np.int64)
+    points = np.array([c.point for c in contacts], float).reshape(nc, 2)
+    normals = np.array([c.normal for c in contacts], float).reshape(nc, 2)
+    gaps = np.array([c.gap for c in contacts], float).reshape(nc)
+    mu = np.array([c.mu for c in contacts], float).reshape(nc)
+    centres = np.array([bodies[i].centre for i in ids], float).reshape(nb, 2)
+    unknown = np.array([bodies[i].A is not None for i in ids], np.int64)
+    A = np.zeros((nb, 3, 3))
+    twists = np.zeros((nb, 3))
+    for k, i in enumerate(ids):
+        if bodies[i].A is not None:
+            A[k] = bodies[i].A
+        elif bodies[i].twist is not None:
+            twists[k] = bodies[i].twist
+    return (a, b, points, normals, gaps, mu, centres, unknown, A, twists), [i for i in ids if bodies[i].A is not None]
 
 
 def build_lcp(contacts: list[Contact], bodies: dict[int, BodyState], dt: float):
@@ -79,54 +96,14 @@ def build_lcp(contacts: list[Contact], bodies: dict[int, BodyState], dt: float):
     ``J`` (2nc, 3nu) maps unknown twists to relative contact velocities ``(n, t)``, ``v0`` (2nc,) the
     prescribed bodies' share, ``A_blk`` (3nu, 3nu) the stacked limit surfaces.
     """
-    unknown = [i for i in sorted(bodies) if bodies[i].A is not None]
-    col = {b: k for k, b in enumerate(unknown)}
-    nc, nu = len(contacts), len(unknown)
-    J = np.zeros((2 * nc, 3 * nu))
-    v0 = np.zeros(2 * nc)
-    for k, c in enumerate(contacts):
-        for body, sign in ((c.a, -1.0), (c.b, 1.0)):
-            st = bodies[body]
-            rows = sign * _rows(st.centre, c.point, c.normal)
-            if st.A is not None:
-                J[2 * k:2 * k + 2, 3 * col[body]:3 * col[body] + 3] += rows
-            elif st.twist is not None:
-                v0[2 * k:2 * k + 2] += rows @ st.twist
-    A_blk = np.zeros((3 * nu, 3 * nu))
-    for k, b in enumerate(unknown):
-        A_blk[3 * k:3 * k + 3, 3 * k:3 * k + 3] = bodies[b].A
-    G = J @ A_blk @ J.T  # relative velocity per unit force, (2nc, 2nc)
-    # per contact, velocity rows (v_n, v_t, -v_t, 0) and force columns z -> (f_n, f_t+ - f_t-)
-    GW = np.zeros((2 * nc, 4 * nc))
-    GW[:, 0::4], GW[:, 1::4], GW[:, 2::4] = G[:, 0::2], G[:, 1::2], -G[:, 1::2]
-    M = np.zeros((4 * nc, 4 * nc))
-    M[0::4], M[1::4], M[2::4] = GW[0::2], GW[1::2], -GW[1::2]
-    q = np.zeros(4 * nc)
-    q[0::4], q[1::4], q[2::4] = v0[0::2], v0[1::2], -v0[1::2]
-    for k, c in enumerate(contacts):
-        i = 4 * k
-        M[i + 1, i + 3] += 1.0  # + lambda on both tangential rows
-        M[i + 2, i + 3] += 1.0
-        M[i + 3, i:i + 3] += [c.mu, -1.0, -1.0]  # mu f_n - f_t+ - f_t- (the friction cone row)
-        q[i] += c.gap / dt
+    args, unknown = _arrays(contacts, bodies)
+    M, q, J, A_blk, v0 = kc.build_lcp(*args, float(dt))
     return M, q, J, A_blk, unknown, v0
 
 
 def solve_contacts(contacts: list[Contact], bodies: dict[int, BodyState], dt: float) -> ContactSolution:
     """Build and solve the step's LCP; return the unknown bodies' world twists and the contact forces."""
-    M, q, J, A_blk, unknown, v0 = build_lcp(contacts, bodies, dt)
-    # a contact between two prescribed bodies (one-way target and a fixed body) that closes faster than
-    # its gap allows has no solution: report it without running the solver
-    free = ~np.any(J.reshape(len(contacts), 2, -1) != 0.0, axis=(1, 2)) if J.size else np.ones(len(contacts), bool)
-    violation = -q[0::4][free]
-    if violation.size and violation.max() > 1e-9:
-        z = np.zeros(len(q))
-        res = LcpResult(z, q.copy(), float(violation.max()), "infeasible", 0)
-    else:
-        res = solve_lcp(M, q)
-    z = res.z.reshape(-1, 4)
-    f = np.stack([z[:, 0], z[:, 1] - z[:, 2]], axis=1)
-    xi = A_blk @ J.T @ f.reshape(-1)
-    twists = {b: xi[3 * k:3 * k + 3] for k, b in enumerate(unknown)}
-    v_rel = (J @ xi + v0).reshape(-1, 2)
-    return ContactSolution(twists, f, v_rel, M, q, res)
+    args, unknown = _arrays(contacts, bodies)
+    M, q, z, w, residual, method, iterations, f, xi, v_rel = kc.solve_contacts(*args, float(dt), 1e-10, 50)
+    res = LcpResult(z, w, float(residual), METHODS[method], int(iterations))
+    return ContactSolution({b: xi[k] for k, b in enumerate(unknown)}, f, v_rel, M, q, res)

@@ -1,0 +1,176 @@
+"""The compiled contact LCP (:mod:`ca3p_planner.kernels.contact_lcp` through :mod:`ca3p_planner.contact_lcp`) and
+whole interaction steps against the numpy code they replace (``tests/ca3p_planner/reference/``): every field of
+:class:`~ca3p_planner.interaction.StepOutcome` on paper scenes at random poses and inputs, free steps, one
+contact, chains of 2-3 boxes, fixed jams, one-way coupling."""
+
+import math
+import os
+import sys
+from collections import Counter
+
+import numpy as np
+import pytest
+from ca3p_msgs_py.scene import FIXED, MOVABLE, TARGET, Body, Friction, Goal, Scene, Shape, Tolerance
+from ca3p_msgs_py.scene_io import load_scene
+from ca3p_planner.interaction import InteractionModel
+
+from ca3p_planner import contact_lcp
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), "reference"))
+import contact_lcp as ref_contact_lcp  # noqa: E402  (the numpy references)
+import interaction as ref_interaction  # noqa: E402
+
+TOL = 1e-12
+
+
+def _random_contacts(rng):
+    """A random LCP of the step model: pusher, target, movable and fixed bodies, 1-6 contacts."""
+    bodies = {contact_lcp.TARGET: contact_lcp.BodyState(rng.normal(size=2) * 0.1, A=np.diag([1.0, 1.0, 1 / 0.04**2]))}
+    if rng.random() < 0.7:
+        bodies[contact_lcp.PUSHER] = contact_lcp.BodyState(rng.normal(size=2) * 0.1, twist=rng.normal(size=3) * 0.05)
+    else:  # one-way: the target is prescribed
+        bodies[contact_lcp.TARGET] = contact_lcp.BodyState(bodies[0].centre, twist=rng.normal(size=3) * 0.05)
+    for i in range(1, int(rng.integers(1, 4)) + 1):
+        if rng.random() < 0.3:
+            bodies[i] = contact_lcp.BodyState(rng.normal(size=2) * 0.1, twist=np.zeros(3))
+        else:
+            bodies[i] = contact_lcp.BodyState(rng.normal(size=2) * 0.1, A=rng.uniform(0.5, 2) * np.diag([1, 1, 900.0]))
+    ids = sorted(bodies)
+    contacts = []
+    for _ in range(int(rng.integers(1, 7))):
+        a, b = rng.choice(ids, 2, replace=False)
+        ang = rng.uniform(-math.pi, math.pi)
+        normal = np.array([math.cos(ang), math.sin(ang)])
+        gap = float(rng.choice([0.0, rng.uniform(-0.002, 0.002)]))
+        point, mu = rng.normal(size=2) * 0.1, float(rng.uniform(0, 0.6))
+        contacts.append(contact_lcp.Contact(int(a), int(b), point, normal, gap, mu))
+    return contacts, bodies
+
+
+def test_contact_lcp_matches_reference():
+    rng = np.random.default_rng(21)
+    methods = Counter()
+    for _ in range(300):
+        contacts, bodies = _random_contacts(rng)
+        got = contact_lcp.build_lcp(contacts, bodies, 0.05)
+        want = ref_contact_lcp.build_lcp(contacts, bodies, 0.05)
+        for g, w in zip(got, want):
+            np.testing.assert_allclose(np.asarray(g, float), np.asarray(w, float), rtol=0, atol=TOL)
+        sol = contact_lcp.solve_contacts(contacts, bodies, 0.05)
+        ref = ref_contact_lcp.solve_contacts(contacts, bodies, 0.05)
+        methods[ref.result.method] += 1
+        assert sol.result.method == ref.result.method
+        assert sorted(sol.twists) == sorted(ref.twists)
+        if ref.result.residual < 1e-10:  # solved: the motion is unique
+            assert sol.result.residual < 1e-10
+            for k in ref.twists:
+                np.testing.assert_allclose(sol.twists[k], ref.twists[k], rtol=0, atol=1e-9)
+            np.testing.assert_allclose(sol.v_rel, ref.v_rel, rtol=0, atol=1e-9)
+        else:
+            assert sol.result.residual >= 1e-10
+    assert {"trivial", "fb_newton", "infeasible"} <= set(methods), methods
+
+
+def _box_scene(obstacles, mu=0.3):
+    target = Body("target", TARGET, Shape.box(0.07, 0.12), (0.25, 0.1, 0.0), 1, 0.05, 1.0)
+    obs = tuple(Body(f"box_{i}", kind, Shape.box(*size), pose, i + 2, 0.05, 1.0)
+                for i, (size, pose, kind) in enumerate(obstacles))
+    tol = Tolerance(0.005, 0.05)
+    goal = Goal((0.25, 0.45, 0.0), tol, tol)
+    return Scene("t", (0.0, 0.5), (0.0, 0.5), Friction(mu, mu, mu), 0.05, target, goal, obs)
+
+
+def _hand_scenes():
+    """A chain of three boxes ahead of the target, a movable box jammed on a fixed one, a fixed box touching."""
+    x = 0.25 + 0.035
+    chain = [((0.05, 0.05), (x + 0.0255, 0.1, 0.0), MOVABLE), ((0.05, 0.05), (x + 0.0765, 0.11, 0.0), MOVABLE),
+             ((0.04, 0.06), (x + 0.1225, 0.1, 0.3), MOVABLE)]
+    jam = [((0.05, 0.05), (x + 0.0255, 0.1, 0.0), MOVABLE), ((0.05, 0.2), (x + 0.076, 0.1, 0.0), FIXED)]
+    wall = [((0.05, 0.2), (x + 0.0251, 0.1, 0.0), FIXED), ((0.05, 0.05), (0.25, 0.1 - 0.0855, 0.0), MOVABLE)]
+    return [_box_scene(chain), _box_scene(jam), _box_scene(wall)]
+
+
+def _cases(scene, rng, count):
+    """Random step inputs from poses near the obstacles (most steps touch one) and from the scene's start."""
+    model = InteractionModel(scene)
+    op0 = model.initial_obstacle_poses()
+    mu = model.mu_ps
+    for i in range(count):
+        op = op0.copy()
+        if i % 4 == 0 or not len(op):
+            tp = np.array(scene.target.pose, float) + np.r_[rng.normal(size=2) * 0.005, rng.normal() * 0.1]
+        else:
+            j = int(rng.integers(len(op)))
+            centre = scene.obstacles[j].shape.centroid + op[j, :2]
+            ang = rng.uniform(-math.pi, math.pi)
+            reach = (model._tradius + model._radii[j]) * rng.uniform(0.55, 1.05)
+            yaw = rng.uniform(-math.pi, math.pi)
+            tp = np.array([centre[0] + reach * math.cos(ang), centre[1] + reach * math.sin(ang), yaw])
+            if rng.random() < 0.3:
+                op[:, :2] += rng.normal(size=(len(op), 2)) * 0.003
+        face = int(rng.integers(model.target.n_faces))
+        s = rng.uniform(-1, 1) * model.target.offset_limit(face)
+        f_n = rng.uniform(0.02, 0.3)
+        f_t = rng.uniform(-mu, mu) * f_n
+        yield tp, op, face, s, f_n, f_t, float(rng.choice([0.0, rng.uniform(-0.1, 0.1)]))
+
+
+def _same_outcome(got, want):
+    """Every field; poses to 1e-12, or 1e-10 after an LCP: its solution is exact to the solver's tolerance only
+    (1e-10), and numba's LAPACK (scipy's OpenBLAS) rounds ``gesv`` differently from numpy's in the last bit."""
+    assert (got.ok, got.reason) == (want.ok, want.reason)
+    solved = max(got.lcp_residual, want.lcp_residual) < 1e-10
+    failed = min(got.lcp_residual, want.lcp_residual) > 1e-8  # no solution (a jam): any candidate is as bad
+    # at the edge of Newton's tolerance the last bit decides whether Newton or its fallback answers
+    assert got.lcp_method == want.lcp_method or solved or failed
+    assert (got.n_contacts, got.target_contacted) == (want.n_contacts, want.target_contacted)
+    tol = TOL if want.lcp_method is None else 1e-10
+    if failed:  # a rejected step: the free motion, no obstacle moves
+        tol = TOL
+    np.testing.assert_allclose(got.target_pose, want.target_pose, rtol=0, atol=tol)
+    assert got.contact_offset == pytest.approx(want.contact_offset, rel=0, abs=tol)
+    np.testing.assert_allclose(got.obstacle_poses, want.obstacle_poses, rtol=0, atol=tol)
+    np.testing.assert_array_equal(got.moved, want.moved)
+    if want.lcp_residual < 1e-10:  # solved: below the solver's tolerance the residual is round-off
+        assert got.lcp_residual < 1e-10
+    else:
+        assert got.lcp_residual == pytest.approx(want.lcp_residual, rel=1e-6)
+    assert len(got.contacts) == len(want.contacts)
+    for c, d in zip(got.contacts, want.contacts):
+        assert (c.a, c.b, c.mu) == (d.a, d.b, d.mu)
+        np.testing.assert_allclose(np.r_[c.point, c.normal, c.gap], np.r_[d.point, d.normal, d.gap], rtol=0, atol=TOL)
+    assert (got.pusher_force is None) == (want.pusher_force is None)
+    if want.pusher_force is not None and want.lcp_residual < 1e-8:  # unsolved: the forces are meaningless
+        np.testing.assert_allclose(got.pusher_force, want.pusher_force, rtol=0, atol=1e-9)
+
+
+SCENES = ["paper_scene0", "paper_scene1", "paper_scene2", "paper_scene3", "paper_scene4"]
+
+
+@pytest.mark.parametrize("two_way", [True, False])
+def test_steps_match_reference_on_paper_and_hand_scenes(two_way):
+    rng = np.random.default_rng(5 if two_way else 6)
+    reasons, chains, methods_apart, steps = Counter(), 0, 0, 0
+    for scene in [*(load_scene(n) for n in SCENES), *_hand_scenes()]:
+        model = InteractionModel(scene, two_way)
+        ref = ref_interaction.InteractionModel(scene, two_way)
+        for args in _cases(scene, rng, 60):
+            got, want = model.step(*args), ref.step(*args)
+            _same_outcome(got, want)
+            steps += 1
+            methods_apart += got.lcp_method != want.lcp_method
+            reasons[want.reason] += 1
+            chains += any(c.a > 0 for c in want.contacts)
+    assert methods_apart <= 0.02 * steps
+    assert chains and {None, "fixed_contact", "overlap", "rod_collision"} <= set(reasons), reasons
+
+
+def test_predicates_match_reference():
+    rng = np.random.default_rng(8)
+    for scene in [*(load_scene(n) for n in SCENES), *_hand_scenes()]:
+        model, ref = InteractionModel(scene), ref_interaction.InteractionModel(scene)
+        for tp, op, _, s, *_ in _cases(scene, rng, 30):
+            assert model.target_touches_obstacle(tp, op) == ref.target_touches_obstacle(tp, op)
+            assert model.target_pose_valid(tp, op) == ref.target_pose_valid(tp, op)
+            np.testing.assert_array_equal(model.rods_fit(tp, op, range(model.target.n_faces), s, 0.01),
+                                          ref.rods_fit(tp, op, range(model.target.n_faces), s, 0.01))
