@@ -116,15 +116,17 @@ def _cases(scene, rng, count):
 
 
 def _same_outcome(got, want):
-    """Every field; poses to 1e-12, or 1e-10 after an LCP: its solution is exact to the solver's tolerance only
-    (1e-10), and numba's LAPACK (scipy's OpenBLAS) rounds ``gesv`` differently from numpy's in the last bit."""
+    """Every field; poses to 1e-12, or after an LCP to 1e-10 or ten times its residual: its solution is exact to
+    the solver's tolerance only (1e-10), and numba's LAPACK (scipy's OpenBLAS) rounds ``gesv`` differently from
+    numpy's in the last bit."""
     assert (got.ok, got.reason) == (want.ok, want.reason)
     solved = max(got.lcp_residual, want.lcp_residual) < 1e-10
     failed = min(got.lcp_residual, want.lcp_residual) > 1e-8  # no solution (a jam): any candidate is as bad
     # at the edge of Newton's tolerance the last bit decides whether Newton or its fallback answers
     assert got.lcp_method == want.lcp_method or solved or failed
     assert (got.n_contacts, got.target_contacted) == (want.n_contacts, want.target_contacted)
-    tol = TOL if want.lcp_method is None else 1e-10
+    # after an LCP the poses are exact to the solver's tolerance: their error grows with the residual
+    tol = TOL if want.lcp_method is None else max(1e-10, 10 * max(got.lcp_residual, want.lcp_residual))
     if failed:  # a rejected step: the free motion, no obstacle moves
         tol = TOL
     np.testing.assert_allclose(got.target_pose, want.target_pose, rtol=0, atol=tol)
@@ -133,7 +135,7 @@ def _same_outcome(got, want):
     np.testing.assert_array_equal(got.moved, want.moved)
     if want.lcp_residual < 1e-10:  # solved: below the solver's tolerance the residual is round-off
         assert got.lcp_residual < 1e-10
-    else:
+    elif not failed:  # (a failed LCP's residual is the best of candidates found along round-off-dependent paths)
         assert got.lcp_residual == pytest.approx(want.lcp_residual, rel=1e-6)
     assert len(got.contacts) == len(want.contacts)
     for c, d in zip(got.contacts, want.contacts):
@@ -174,3 +176,69 @@ def test_predicates_match_reference():
             assert model.target_pose_valid(tp, op) == ref.target_pose_valid(tp, op)
             np.testing.assert_array_equal(model.rods_fit(tp, op, range(model.target.n_faces), s, 0.01),
                                           ref.rods_fit(tp, op, range(model.target.n_faces), s, 0.01))
+
+
+def _edge_scenes():
+    """A movable box overlapping the target's side by 1 mm (push-out), a chain of two boxes into a fixed wall, a
+    box in a corner of the workspace."""
+    x = 0.25 + 0.035
+    side = [((0.05, 0.05), (0.25 - 0.035 - 0.0249, 0.1, 0.0), MOVABLE), ((0.04, 0.04), (x + 0.0205, 0.1, 0.0), MOVABLE)]
+    chain = [((0.05, 0.05), (x + 0.0255, 0.1, 0.0), MOVABLE), ((0.05, 0.05), (x + 0.0765, 0.1, 0.0), MOVABLE),
+             ((0.04, 0.3), (x + 0.1215, 0.1, 0.0), FIXED)]
+    corner = [((0.05, 0.05), (0.47, 0.03, 0.2), MOVABLE)]
+    return [_box_scene(side), _box_scene(chain), _box_scene(corner)]
+
+
+def _edge_cases(scene, rng, count):
+    """:func:`_cases` moved towards the workspace's edges and to the ends of the faces, with fast sliding."""
+    model = InteractionModel(scene)
+    (xlo, xhi), (ylo, yhi) = scene.workspace_x, scene.workspace_y
+    for i, (tp, op, face, s, f_n, f_t, rate) in enumerate(_cases(scene, rng, count)):
+        if i % 3 == 0:  # beside an edge of the workspace
+            tp = tp.copy()
+            tp[0] = rng.choice([xlo, xhi]) + rng.choice([1.0, -1.0]) * rng.uniform(0.03, 0.07)
+            tp[1] = min(max(tp[1], ylo + 0.03), yhi - 0.03)
+        if i % 3 == 1:  # at the end of the face, sliding on
+            limit = model.target.offset_limit(face)
+            sign = float(rng.choice([1.0, -1.0]))
+            s, rate = sign * limit * rng.uniform(0.98, 1.0), sign * rng.uniform(0.05, 0.15)
+        yield tp, op, face, s, f_n, f_t, rate
+
+
+@pytest.mark.parametrize("two_way", [True, False])
+def test_fused_step_edge_cases_match_reference(two_way, monkeypatch):
+    """Workspace exits, offsets off the face, push-out along the MTV, chains into fixed walls, in one kernel."""
+    pushes = []
+    penetration = ref_interaction.col.sat_penetration
+
+    def counted(p, q):
+        pushes.append(len(q))
+        return penetration(p, q)
+
+    monkeypatch.setattr(ref_interaction.col, "sat_penetration", counted)
+    rng = np.random.default_rng(11 if two_way else 12)
+    reasons, longest_chain = Counter(), 0
+    for scene in [*_edge_scenes(), *_hand_scenes(), load_scene("paper_scene1")]:
+        model = InteractionModel(scene, two_way)
+        ref = ref_interaction.InteractionModel(scene, two_way)
+        for args in _edge_cases(scene, rng, 90):
+            got, want = model.step(*args), ref.step(*args)
+            _same_outcome(got, want)
+            reasons[want.reason] += 1
+            longest_chain = max(longest_chain, sum(c.a > 0 for c in want.contacts))
+    assert {None, "fixed_contact", "overlap", "rod_collision", "workspace", "contact_offset"} <= set(reasons), reasons
+    assert pushes and longest_chain >= 3, (len(pushes), longest_chain)
+
+
+def test_step_outcome_contacts_are_built_from_the_arrays():
+    scene = _hand_scenes()[0]
+    model = InteractionModel(scene)
+    tp, op = np.array(scene.target.pose, float), model.initial_obstacle_poses()
+    out = model.step(tp, op, 2, 0.0, 0.2, 0.0, 0.0)  # face 2: the -x face, pushing +x into the chain
+    assert out.lcp_method is not None and out.contacts[0].a == contact_lcp.PUSHER
+    a, b, points, normals, gaps, mu = out.contact_arrays
+    assert [(c.a, c.b) for c in out.contacts] == list(zip(a.tolist(), b.tolist()))
+    assert out.n_contacts == len(out.contacts) - 1 and out.target_contacted
+    lone = InteractionModel(_edge_scenes()[2])  # its one box is far from the target
+    free = lone.step(tp, lone.initial_obstacle_poses(), 0, 0.0, 0.2, 0.0, 0.0)
+    assert free.contacts == [] and free.contact_arrays == () and free.pusher_force is None

@@ -19,13 +19,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import collision_numpy as col
 import numpy as np
 from ca3p_msgs_py.mechanics import ROD_RADIUS, STEP_TIME, PushedBody
 from ca3p_msgs_py.scene import FIXED, Scene
 from ca3p_msgs_py.tolerances import BODY_OVERLAP, FIXED_OVERLAP, ROD_OVERLAP
 from contact_lcp import PUSHER, TARGET, BodyState, Contact, solve_contacts
-
-from ca3p_planner import collision as col
 
 #: A pair is in contact at the start of a step below this gap (m).
 TOUCH_GAP = 0.002
