@@ -1,7 +1,9 @@
-"""The compiled contact LCP (:mod:`ca3p_planner.kernels.contact_lcp` through :mod:`ca3p_planner.contact_lcp`) and
-whole interaction steps against the numpy code they replace (``tests/ca3p_planner/reference/``): every field of
+"""The compiled contact LCP (:mod:`ca3p_planner.kernels.contact_lcp` through :mod:`ca3p_planner.contact_lcp`), the
+fused step (:mod:`ca3p_planner.kernels.interaction_step`) and the predicates
+(:mod:`ca3p_planner.kernels.interaction_checks`) through :class:`~ca3p_planner.interaction.InteractionModel`, against
+the numpy code they replace (``tests/ca3p_planner/reference/``): every field of
 :class:`~ca3p_planner.interaction.StepOutcome` on paper scenes at random poses and inputs, free steps, one
-contact, chains of 2-3 boxes, fixed jams, one-way coupling."""
+contact, chains of 2-3 boxes, fixed jams, one-way coupling, workspace exits, offsets off the face, push-out."""
 
 import math
 import os
@@ -169,13 +171,21 @@ def test_steps_match_reference_on_paper_and_hand_scenes(two_way):
 
 def test_predicates_match_reference():
     rng = np.random.default_rng(8)
-    for scene in [*(load_scene(n) for n in SCENES), *_hand_scenes()]:
+    seen = Counter()
+    for scene in [*(load_scene(n) for n in SCENES), *_hand_scenes(), *_edge_scenes()]:
         model, ref = InteractionModel(scene), ref_interaction.InteractionModel(scene)
-        for tp, op, _, s, *_ in _cases(scene, rng, 30):
-            assert model.target_touches_obstacle(tp, op) == ref.target_touches_obstacle(tp, op)
-            assert model.target_pose_valid(tp, op) == ref.target_pose_valid(tp, op)
-            np.testing.assert_array_equal(model.rods_fit(tp, op, range(model.target.n_faces), s, 0.01),
-                                          ref.rods_fit(tp, op, range(model.target.n_faces), s, 0.01))
+        for tp, op, _, s, *_ in _edge_cases(scene, rng, 30):
+            touching, why = ref.target_touches_obstacle(tp, op), ref.target_pose_valid(tp, op)
+            assert model.target_touches_obstacle(tp, op) == touching
+            assert model.target_pose_valid(tp, op) == why
+            for approach in (0.0, 0.01):
+                fit = ref.rods_fit(tp, op, range(model.target.n_faces), s, approach)
+                np.testing.assert_array_equal(model.rods_fit(tp, op, range(model.target.n_faces), s, approach), fit)
+                seen[("fit", approach)] += int(fit.sum())
+            seen[touching] += 1
+            seen[why] += 1
+    assert {True, False, None, "workspace", "fixed_contact", "overlap"} <= set(seen), seen
+    assert 0 < seen[("fit", 0.01)] < seen[("fit", 0.0)], seen
 
 
 def _edge_scenes():

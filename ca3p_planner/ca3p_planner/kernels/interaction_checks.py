@@ -241,7 +241,7 @@ def overlap_problem(new_op, moved, verts, centroids, radii, fixed, fixed_toleran
     return False
 
 
-KERNELS = (rods_fit, rod_checks, target_touches, target_pose_check)
+KERNELS = (rods_fit, target_touches, target_pose_check)
 
 
 def warm_up() -> None:
@@ -253,6 +253,5 @@ def warm_up() -> None:
     tp, op, fixed, limits = np.zeros(3), np.array([[0.03, 0.0, 0.0]]), np.zeros(1, np.int64), (-1.0, 1.0, -1.0, 1.0)
     rods_fit(tp, op, np.zeros(2), faces, verts, centroids, radii, limits, 0.005, 1e-4, np.zeros(1, np.int64), 0.0,
              0.01)
-    rod_checks(np.zeros((1, 2)), op, verts, centroids, radii, limits, 0.005, 1e-4)
     target_touches(tp, op, sq, np.zeros(2), 0.015, verts, centroids, radii, 0.002)
     target_pose_check(tp, op, sq, np.zeros(2), 0.015, verts, centroids, radii, fixed, limits, 1e-4, 1e-4)
