@@ -104,8 +104,9 @@ class InteractionModel:
         self._fixed = self.fixed.astype(np.int64)
         self._obs_A = _c(np.array([o.A for o in self.obstacles]).reshape(m, 3, 3))
         self._limits = tuple(float(v) for v in (*scene.workspace_x, *scene.workspace_y))
-        self._tolerances = tuple(float(v) for v in (TOUCH_GAP, FIXED_TOLERANCE, ROD_TOLERANCE, OVERLAP_TOLERANCE,
-                                                    LCP_TOLERANCE))
+        tolerances = {"touch_gap": TOUCH_GAP, "fixed": FIXED_TOLERANCE, "rod": ROD_TOLERANCE,
+                      "overlap": OVERLAP_TOLERANCE, "lcp": LCP_TOLERANCE}
+        self._tolerances = tuple(float(tolerances[name]) for name in kis.TOLERANCE_NAMES)
 
     def initial_obstacle_poses(self) -> np.ndarray:
         """Scene obstacle poses (M, 3)."""
