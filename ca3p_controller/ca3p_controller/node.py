@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import functools
 import sys
+import time
 
 import numpy as np
 from ca3p_msgs_py.codecs.diagnostics import ERROR, OK, WARN, diagnostic_array, make_status
@@ -45,7 +46,7 @@ from std_srvs.srv import SetBool, Trigger
 from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from ca3p_msgs_py import names
+from ca3p_msgs_py import mechanics_kernels, names
 
 from .parameters import NODE_NAME, TABLE, supervisor_config
 from .supervisor import Frame, RunState, RunSupervisor, SupervisorConfig
@@ -60,6 +61,9 @@ class ControllerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE_NAME, **kwargs)
+        t0 = time.perf_counter()
+        mechanics_kernels.warm_up()  # the model's kernels compile (or load from numba's cache) now, not in a tick
+        warm_s = time.perf_counter() - t0
         values = declare_table(self, TABLE, apply=self.on_parameters)
         self.scene = load_scene(values["scene_file"])
         self.period = 1.0 / float(values["control_rate"])
@@ -96,7 +100,8 @@ class ControllerNode(Node):
         self.create_service(Trigger, names.CONTROLLER_STOP, guard("stop", self.on_stop, self._service_failed))
         self.create_service(SetBool, names.CONTROLLER_PAUSE, guard("pause", self.on_pause, self._service_failed))
         self.create_timer(self.period, guard("control tick", self.on_tick, self._tick_failed, throttle=True))
-        self.get_logger().info(f"{READY_LOG}: scene {self.scene.name}, {1 / self.period:.0f} Hz")
+        self.get_logger().info(f"{READY_LOG}: scene {self.scene.name}, {1 / self.period:.0f} Hz "
+                               f"(model kernels warm in {warm_s:.2f} s)")
 
     def on_parameters(self, changed: dict) -> None:
         """Accepted changes (checked against ``TABLE``): the supervisor's limits at once, execution from the

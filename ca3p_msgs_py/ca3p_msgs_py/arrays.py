@@ -15,3 +15,9 @@ def stack_last(*parts) -> np.ndarray:
     for i, part in enumerate(parts):
         out[..., i] = part
     return out
+
+
+def flat_batch(a, shape: tuple, *tail: int, dtype=np.float64) -> np.ndarray:
+    """``a`` broadcast to ``shape + tail`` as one flat C-contiguous batch ``(prod(shape), *tail)`` of ``dtype``:
+    the form compiled kernels take (one argument type whatever the caller's shapes)."""
+    return np.ascontiguousarray(np.broadcast_to(a, shape + tail).reshape((-1, *tail)), dtype=dtype)

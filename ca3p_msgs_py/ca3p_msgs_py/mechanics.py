@@ -20,7 +20,8 @@ Frames and names used throughout:
   ``slide_rate`` = ds/dt (m/s). Sliding requires ``f_t = mu f_n sign(slide_rate)``.
 
 This module is the suite's one pusher-slider model, below planner and controller (both import it, neither
-imports the other); it is the one module of ``ca3p_msgs_py`` that may compile kernels (numba) later.
+imports the other); its forward simulation and rod position run as compiled kernels
+(:mod:`ca3p_msgs_py.mechanics_kernels`).
 
 Every array-capable function broadcasts over arrays of ``s``, ``f_n``, ``f_t``, ``slide_rate`` (and of
 ``face`` given as an integer array) with numpy rules; vector results carry a trailing axis.
@@ -34,7 +35,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from . import geometry
-from .arrays import stack_last
+from . import mechanics_kernels as kernels
+from .arrays import flat_batch, stack_last
 from .scene import Body
 from .tabletop import active_rod_radius
 
@@ -328,62 +330,42 @@ class PushedBody:
     def rollout_path(self, pose, face, s, f_n, f_t, slide_rate, dt: float = STEP_TIME, substeps: int = SUBSTEPS):
         """:meth:`rollout` with every sub-step: ``(poses (substeps+1, ..., 3), s (substeps+1, ...))``.
 
-        ``poses[0]`` is the start pose and ``poses[-1]`` exactly what :meth:`rollout` returns.
+        ``poses[0]`` is the start pose and ``poses[-1]`` exactly what :meth:`rollout` returns. One kernel call
+        (:func:`ca3p_msgs_py.mechanics_kernels.euler_rollout`) for the whole broadcast batch.
         """
+        args = (dt, substeps)
         if np.ndim(pose) == 1 and all(np.ndim(v) == 0 for v in (face, s, f_n, f_t, slide_rate)):
-            x0 = tuple(float(v) for v in self.centroid_pose(pose))  # one input: plain floats, math.cos
-            (mx, my), (tx, ty) = self._mid[face].tolist(), self._tan[face].tolist()
-            xs, ss = self._euler(x0, (mx, my, tx, ty), float(s), float(f_n), float(f_t), float(slide_rate), dt,
-                                 substeps, math.cos, math.sin)
-            return self.body_pose(np.array(xs)), ss
-        x0 = self.centroid_pose(pose)
-        face = np.asarray(face, int)
+            face = int(face)  # one input: no broadcasting
+            path, offsets = self._euler(np.asarray(pose, float).reshape(1, 3), self._mid[face: face + 1],
+                                        self._tan[face: face + 1], np.array([float(s)]), np.array([float(f_n)]),
+                                        np.array([float(f_t)]), np.array([float(slide_rate)]), *args)
+            return path[:, 0], offsets[:, 0]
+        pose, face = np.asarray(pose, float), np.asarray(face, np.int64)
         s, f_n, f_t, rate = (np.asarray(v, float) for v in (s, f_n, f_t, slide_rate))
-        shape = np.broadcast_shapes(x0.shape[:-1], face.shape, s.shape, f_n.shape, f_t.shape, rate.shape)
-        mid, tan = self._mid[face], self._tan[face]
-        xs, ss = self._euler((x0[..., 0], x0[..., 1], x0[..., 2]), (mid[..., 0], mid[..., 1], tan[..., 0], tan[..., 1]),
-                             s, f_n, f_t, rate, dt, substeps, np.cos, np.sin)
-        poses = np.empty((substeps + 1,) + shape + (3,))
-        offsets = np.empty((substeps + 1,) + shape)
-        for i, (x, s_i) in enumerate(zip(xs, ss)):
-            poses[i, ..., 0], poses[i, ..., 1], poses[i, ..., 2] = x
-            offsets[i] = s_i
-        return self.body_pose(poses), offsets
+        shape = np.broadcast_shapes(pose.shape[:-1], face.shape, s.shape, f_n.shape, f_t.shape, rate.shape)
+        path, offsets = self._euler(flat_batch(pose, shape, 3), flat_batch(self._mid[face], shape, 2),
+                                    flat_batch(self._tan[face], shape, 2),
+                                    *(flat_batch(v, shape) for v in (s, f_n, f_t, rate)), *args)
+        return path.reshape((substeps + 1,) + shape + (3,)), offsets.reshape((substeps + 1,) + shape)
 
-    def _euler(self, x0, face_frame, s, f_n, f_t, rate, dt, substeps, cos, sin):
-        """Explicit Euler sub-steps of ``X' = R(theta) A J_c(s)^T f``, ``s' = rate`` from the centroid pose
-        ``x0 = (x, y, theta)``, component by component (floats or broadcasting arrays, with the matching
-        ``cos``/``sin``); ``face_frame = (mid_x, mid_y, tan_x, tan_y)`` of the pushed face (centroid frame).
-        Returns the list of ``(x, y, theta)`` and the list of ``s``, start included."""
-        mx, my, tx, ty = face_frame
-        nx, ny = -ty, tx  # the inward normal
-        k, ic2 = self.scale, 1.0 / self.c**2
-        fx, fy = k * (f_n * nx + f_t * tx), k * (f_n * ny + f_t * ty)  # body-frame force, constant
-        h = dt / substeps
-        x, y, th = x0
-        xs, ss = [x0], [s]
-        for _ in range(substeps):
-            px, py = mx + s * tx, my + s * ty
-            om = k * ic2 * (f_n * (px * ny - py * nx) + f_t * (px * ty - py * tx))
-            c, sn = cos(th), sin(th)
-            x, y, th = x + h * (c * fx - sn * fy), y + h * (sn * fx + c * fy), th + h * om
-            s = s + h * rate
-            xs.append((x, y, th))
-            ss.append(s)
-        return xs, ss
+    def _euler(self, poses, mid, tan, s, f_n, f_t, rate, dt, substeps):
+        """:func:`ca3p_msgs_py.mechanics_kernels.euler_rollout` of this body on flat C-contiguous inputs."""
+        cx, cy = self._cxy
+        return kernels.euler_rollout(poses, mid, tan, s, f_n, f_t, rate, cx, cy, float(self.scale),
+                                     1.0 / float(self.c) ** 2, float(dt), int(substeps))
 
     def rod_position(self, pose, face, s) -> np.ndarray:
-        """Rod axis in world (m): contact point ``- ROD_RADIUS n``, for a scene body-frame ``pose``."""
+        """Rod axis in world (m): contact point ``- ROD_RADIUS n``, for a scene body-frame ``pose`` (broadcasts)."""
+        cx, cy = self._cxy
         if np.ndim(pose) == 1 and np.ndim(face) == 0 and np.ndim(s) == 0:
-            (mx, my), (tx, ty) = self._mid[face], self._tan[face]
-            qx, qy = mx + s * tx + ROD_RADIUS * ty, my + s * ty - ROD_RADIUS * tx  # n = (-ty, tx)
-            x, y, th = self.centroid_pose(pose)
-            c, sn = math.cos(th), math.sin(th)
-            return np.array([x + c * qx - sn * qy, y + sn * qx + c * qy])
-        q = self.contact_point(face, s) - ROD_RADIUS * self._nrm[face]
-        x = self.centroid_pose(pose)
-        c, sn = np.cos(x[..., 2]), np.sin(x[..., 2])
-        return stack_last(x[..., 0] + c * q[..., 0] - sn * q[..., 1], x[..., 1] + sn * q[..., 0] + c * q[..., 1])
+            face = int(face)
+            return kernels.rod_positions(np.asarray(pose, float).reshape(1, 3), self._mid[face: face + 1],
+                                         self._tan[face: face + 1], np.array([float(s)]), cx, cy, ROD_RADIUS)[0]
+        pose, face, s = np.asarray(pose, float), np.asarray(face, np.int64), np.asarray(s, float)
+        shape = np.broadcast_shapes(pose.shape[:-1], face.shape, s.shape)
+        rod = kernels.rod_positions(flat_batch(pose, shape, 3), flat_batch(self._mid[face], shape, 2),
+                                    flat_batch(self._tan[face], shape, 2), flat_batch(s, shape), cx, cy, ROD_RADIUS)
+        return rod.reshape(shape + (2,))
 
     def world_twist(self, pose, xi) -> np.ndarray:
         """Rotate a centroid-frame twist ``xi`` (..., 3) into world for a scene body-frame ``pose``."""
