@@ -11,7 +11,8 @@ contact starts at the node's offset; on every other face at the face midpoint (a
 
 The metric is weighted Euclidean on ``(x, y, theta)`` with weights :data:`METRIC_WEIGHTS`, the angle
 difference wrapped to ``[-pi, pi)``. The nearest query projects the sample onto every ray of every
-face of every node at once (numpy); only the chosen face is refined with a finer ratio set.
+face of every node at once (one kernel call, :mod:`ca3p_planner.kernels.reachable`); only the chosen face is
+refined with a finer ratio set.
 """
 
 from __future__ import annotations
@@ -20,8 +21,10 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from ca3p_msgs_py.arrays import flat_batch
 from ca3p_msgs_py.mechanics import F_MAX, SLIDE_RATE_MAX, STEP_TIME, SUBSTEPS, PushedBody
 
+from .kernels import reachable as kernels
 from .problem import METRIC_WEIGHTS
 
 #: Friction-cone ratios ``f_t / (mu f_n)`` of the sticking samples of the coarse query.
@@ -81,7 +84,8 @@ class ReachableSets:
         self.sample_ratio = np.array(ratios)
         self.sample_slide = np.array(slides)
         self.n_samples = len(ratios)
-        self.w2 = METRIC_WEIGHTS**2
+        self.w2 = np.ascontiguousarray(METRIC_WEIGHTS**2, dtype=np.float64)
+        self._sliding = self.sample_slide != 0
         self._faces = np.arange(self.n_faces)
         self._limit = np.array([body.offset_limit(f) for f in range(self.n_faces)])
 
@@ -132,43 +136,31 @@ class ReachableSets:
         Ranking adds ``switch_penalty`` (m) to the distance on faces other than ``current_face (n,)`` and
         ``slide_penalty`` (m) on sliding samples, so that sticking pushes on the same face win ties.
         """
-        diff = wrapped_diff(np.asarray(q, float)[None, :], poses)  # (n, 3)
-        wd = diff * self.w2
-        num = (reach @ wd[:, None, :, None])[..., 0]  # (n, F, K)
-        den = self.ray_norms(reach) if norms is None else norms
-        alpha = np.minimum(np.maximum(num / den, 0.0), 1.0)
-        d0 = np.sum(diff * wd, axis=-1)
-        dist2 = d0[:, None, None] - 2.0 * alpha * num + alpha * alpha * den
-        rank = np.sqrt(np.maximum(dist2, 0.0)) + slide_penalty * (self.sample_slide != 0)[None, None, :]
-        if current_face is not None and switch_penalty:
-            rank = rank + switch_penalty * (self._faces[None, :] != np.asarray(current_face)[:, None])[:, :, None]
-        rank = np.where(ray_ok, rank, np.inf)
-        flat = int(np.argmin(rank))
-        n, f, k = np.unravel_index(flat, dist2.shape)
-        if not np.isfinite(rank[n, f, k]):
-            return NO_NEAREST_POINT
-        return NearestPoint(int(n), int(f), int(k), float(alpha[n, f, k]), float(dist2[n, f, k]))
+        n = len(poses)
+        use_switch = current_face is not None and bool(switch_penalty)
+        found, node, face, sample, alpha, d2 = kernels.project(
+            np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(poses, dtype=np.float64),
+            np.ascontiguousarray(reach, dtype=np.float64),
+            np.ascontiguousarray(self.ray_norms(reach) if norms is None else norms, dtype=np.float64),
+            np.ascontiguousarray(np.broadcast_to(ray_ok, reach.shape[:-1]), dtype=np.bool_),
+            flat_batch(0 if current_face is None else current_face, (n,), dtype=np.int64), use_switch,
+            float(switch_penalty), float(slide_penalty), self._sliding, self.w2)
+        return NearestPoint(int(node), int(face), int(sample), float(alpha), float(d2)) if found else NO_NEAREST_POINT
 
     def refine(self, q, pose, face: int, s0: float, sample: int) -> tuple[Push, np.ndarray, float]:
         """Best input on one face towards ``q``: fine sticking ratios, or the chosen sliding sample.
 
         Returns the :class:`Push`, its predicted end pose and the predicted weighted squared distance.
         """
-        pose = np.asarray(pose, float)
+        pose = np.ascontiguousarray(pose, dtype=np.float64)
         if self.sample_slide[sample] != 0:
             ratios = np.array([self.sample_ratio[sample]])
             slides = np.array([self.sample_slide[sample]])
         else:
             ratios, slides = FINE_RATIOS, np.zeros_like(FINE_RATIOS)
         end, _, _, _ = self.end_poses(pose, face, s0, ratios, slides)
-        delta = wrapped_diff(end, pose)
-        diff = wrapped_diff(np.asarray(q, float), pose)
-        num = delta @ (self.w2 * diff)
-        den = self.ray_norms(delta)
-        alpha = np.clip(num / den, MIN_STEP_ALPHA, 1.0)
-        j = int(np.argmin(diff @ (self.w2 * diff) - 2 * alpha * num + alpha**2 * den))
-        a = float(alpha[j])
+        q = np.ascontiguousarray(q, dtype=np.float64)
+        j, a = kernels.best_scale(q, pose, np.ascontiguousarray(end.reshape(-1, 3)), self.w2, MIN_STEP_ALPHA)
         end, f_n, f_t, rate = self.end_poses(pose, face, s0, ratios[j], slides[j], scale=a)
-        res = wrapped_diff(np.asarray(q, float), end)
         push = Push(face, float(s0), float(f_n), float(f_t), float(rate))
-        return push, end, float(res @ (self.w2 * res))
+        return push, end, float(kernels.residual(q, end, self.w2))

@@ -72,10 +72,8 @@ class FlatSteer:
         q0 = self.flat_pose(np.asarray(poses, float), faces)
         q1 = self.flat_pose(np.asarray(goal, float), faces)
         words, lengths = dubins.shortest_paths(q0, q1, self.rho[faces])
-        paths = [dubins.sample_path(q, w, seg, float(self.rho[f]), ds)
-                 for q, w, seg, f in zip(q0, words, lengths, faces)]
-        owner = np.repeat(np.arange(len(paths)), [len(p) for p in paths])
-        return self.pose_from_flat(np.concatenate(paths), faces[owner]), owner
+        flat, owner = dubins.sample_paths(q0, words, lengths, self.rho[faces], ds)
+        return self.pose_from_flat(flat, faces[owner]), owner
 
     def length(self, poses, face, goal) -> np.ndarray:
         """Dubins length (m) of the flat output from each pose to ``goal`` pushing on ``face``."""
