@@ -20,4 +20,7 @@ def stack_last(*parts) -> np.ndarray:
 def flat_batch(a, shape: tuple, *tail: int, dtype=np.float64) -> np.ndarray:
     """``a`` broadcast to ``shape + tail`` as one flat C-contiguous batch ``(prod(shape), *tail)`` of ``dtype``:
     the form compiled kernels take (one argument type whatever the caller's shapes)."""
-    return np.ascontiguousarray(np.broadcast_to(a, shape + tail).reshape((-1, *tail)), dtype=dtype)
+    a = np.asarray(a, dtype)
+    if a.shape != shape + tail:
+        a = np.broadcast_to(a, shape + tail)
+    return np.ascontiguousarray(a.reshape((-1, *tail)))

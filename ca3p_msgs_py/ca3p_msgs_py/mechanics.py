@@ -147,6 +147,9 @@ class PushedBody:
         object.__setattr__(self, "_nrm", nrm)
         object.__setattr__(self, "_half", 0.5 * length)
         faces = tuple(Face(i, mid[i], tan[i], nrm[i], float(0.5 * length[i])) for i in range(len(v)))
+        # the body as the kernels take it: faces, centroid, limit surface
+        object.__setattr__(self, "_kernel_body", (np.ascontiguousarray(mid), np.ascontiguousarray(tan), *self._cxy,
+                                                  float(self.scale), 1.0 / float(self.c) ** 2))
         object.__setattr__(self, "faces", faces)
 
     @classmethod
@@ -333,38 +336,33 @@ class PushedBody:
         ``poses[0]`` is the start pose and ``poses[-1]`` exactly what :meth:`rollout` returns. One kernel call
         (:func:`ca3p_msgs_py.mechanics_kernels.euler_rollout`) for the whole broadcast batch.
         """
-        args = (dt, substeps)
         if np.ndim(pose) == 1 and all(np.ndim(v) == 0 for v in (face, s, f_n, f_t, slide_rate)):
-            face = int(face)  # one input: no broadcasting
-            path, offsets = self._euler(np.asarray(pose, float).reshape(1, 3), self._mid[face: face + 1],
-                                        self._tan[face: face + 1], np.array([float(s)]), np.array([float(f_n)]),
-                                        np.array([float(f_t)]), np.array([float(slide_rate)]), *args)
-            return path[:, 0], offsets[:, 0]
+            path, offsets = self.rollout_batch(np.asarray(pose, float).reshape(1, 3), np.array([face], np.int64),
+                                               np.array([[s, f_n, f_t, slide_rate]], float), dt, substeps)
+            return path[:, 0], offsets[:, 0]  # one input: no broadcasting
         pose, face = np.asarray(pose, float), np.asarray(face, np.int64)
-        s, f_n, f_t, rate = (np.asarray(v, float) for v in (s, f_n, f_t, slide_rate))
-        shape = np.broadcast_shapes(pose.shape[:-1], face.shape, s.shape, f_n.shape, f_t.shape, rate.shape)
-        path, offsets = self._euler(flat_batch(pose, shape, 3), flat_batch(self._mid[face], shape, 2),
-                                    flat_batch(self._tan[face], shape, 2),
-                                    *(flat_batch(v, shape) for v in (s, f_n, f_t, rate)), *args)
+        inputs = stack_last(s, f_n, f_t, slide_rate)
+        shape = np.broadcast_shapes(pose.shape[:-1], face.shape, inputs.shape[:-1])
+        path, offsets = self.rollout_batch(flat_batch(pose, shape, 3), flat_batch(face, shape, dtype=np.int64),
+                                           flat_batch(inputs, shape, 4), dt, substeps)
         return path.reshape((substeps + 1,) + shape + (3,)), offsets.reshape((substeps + 1,) + shape)
 
-    def _euler(self, poses, mid, tan, s, f_n, f_t, rate, dt, substeps):
-        """:func:`ca3p_msgs_py.mechanics_kernels.euler_rollout` of this body on flat C-contiguous inputs."""
-        cx, cy = self._cxy
-        return kernels.euler_rollout(poses, mid, tan, s, f_n, f_t, rate, cx, cy, float(self.scale),
-                                     1.0 / float(self.c) ** 2, float(dt), int(substeps))
+    def rollout_batch(self, poses, faces, inputs, dt: float = STEP_TIME, substeps: int = SUBSTEPS):
+        """:meth:`rollout_path` of ``N`` flat inputs, no broadcasting: ``poses (N, 3)``, ``faces (N,)`` int64,
+        ``inputs (N, 4)`` rows ``(s, f_n, f_t, slide_rate)``, all C-contiguous. Returns ``(poses (substeps+1, N,
+        3), s (substeps+1, N))``."""
+        return kernels.euler_rollout(poses, faces, inputs, *self._kernel_body, float(dt), int(substeps))
 
     def rod_position(self, pose, face, s) -> np.ndarray:
         """Rod axis in world (m): contact point ``- ROD_RADIUS n``, for a scene body-frame ``pose`` (broadcasts)."""
-        cx, cy = self._cxy
+        mid, tan, cx, cy, _, _ = self._kernel_body
         if np.ndim(pose) == 1 and np.ndim(face) == 0 and np.ndim(s) == 0:
-            face = int(face)
-            return kernels.rod_positions(np.asarray(pose, float).reshape(1, 3), self._mid[face: face + 1],
-                                         self._tan[face: face + 1], np.array([float(s)]), cx, cy, ROD_RADIUS)[0]
+            return kernels.rod_positions(np.asarray(pose, float).reshape(1, 3), np.array([face], np.int64),
+                                         np.array([s], float), mid, tan, cx, cy, ROD_RADIUS)[0]
         pose, face, s = np.asarray(pose, float), np.asarray(face, np.int64), np.asarray(s, float)
         shape = np.broadcast_shapes(pose.shape[:-1], face.shape, s.shape)
-        rod = kernels.rod_positions(flat_batch(pose, shape, 3), flat_batch(self._mid[face], shape, 2),
-                                    flat_batch(self._tan[face], shape, 2), flat_batch(s, shape), cx, cy, ROD_RADIUS)
+        rod = kernels.rod_positions(flat_batch(pose, shape, 3), flat_batch(face, shape, dtype=np.int64),
+                                    flat_batch(s, shape), mid, tan, cx, cy, ROD_RADIUS)
         return rod.reshape(shape + (2,))
 
     def world_twist(self, pose, xi) -> np.ndarray:

@@ -23,15 +23,16 @@ from numba import njit
 
 
 @njit(cache=True)
-def euler_rollout(poses, mid, tan, s, f_n, f_t, rate, cx, cy, scale, inv_c2, dt, substeps):
+def euler_rollout(poses, faces, inputs, mid, tan, cx, cy, scale, inv_c2, dt, substeps):
     """Free motion of a pushed body over ``dt`` (s) with ``substeps`` explicit Euler sub-steps, ``N`` inputs.
 
-    ``poses (N, 3)`` scene body-frame start poses in world; ``mid``, ``tan (N, 2)`` the pushed face's midpoint
-    and unit tangent (centroid frame, m); ``s``, ``f_n``, ``f_t``, ``rate (N,)``; ``(cx, cy)`` the area
-    centroid in the scene body frame (m); ``scale`` the limit-surface scale ``m_target / m_body``, ``inv_c2``
-    ``1 / c^2`` (1/m^2). Integrates ``X' = R(theta) A J_c(s)^T f`` (centroid frame, the contact point moving
-    with ``s``) and ``s' = rate``. Returns the scene body-frame poses ``(substeps + 1, N, 3)`` and the contact
-    offsets ``(substeps + 1, N)`` (m) at every sub-step, the start included.
+    ``poses (N, 3)`` scene body-frame start poses in world; ``faces (N,)`` the pushed faces; ``inputs (N, 4)``
+    the rows ``(s, f_n, f_t, rate)``; ``mid``, ``tan (F, 2)`` every face's midpoint and unit tangent (centroid
+    frame, m); ``(cx, cy)`` the area centroid in the scene body frame (m); ``scale`` the limit-surface scale
+    ``m_target / m_body``, ``inv_c2`` ``1 / c^2`` (1/m^2). Integrates ``X' = R(theta) A J_c(s)^T f`` (centroid
+    frame, the contact point moving with ``s``) and ``s' = rate``. Returns the scene body-frame poses
+    ``(substeps + 1, N, 3)`` and the contact offsets ``(substeps + 1, N)`` (m) at every sub-step, the start
+    included.
     """
     n = poses.shape[0]
     path = np.empty((substeps + 1, n, 3))
@@ -43,9 +44,10 @@ def euler_rollout(poses, mid, tan, s, f_n, f_t, rate, cx, cy, scale, inv_c2, dt,
         x = poses[i, 0] + c * cx - sn * cy  # the centroid frame's pose
         y = poses[i, 1] + sn * cx + c * cy
         th = poses[i, 2]
-        mx, my, tx, ty = mid[i, 0], mid[i, 1], tan[i, 0], tan[i, 1]
+        f = faces[i]
+        mx, my, tx, ty = mid[f, 0], mid[f, 1], tan[f, 0], tan[f, 1]
         nx, ny = -ty, tx  # the inward normal
-        fn, ft, si, ri = f_n[i], f_t[i], s[i], rate[i]
+        si, fn, ft, ri = inputs[i, 0], inputs[i, 1], inputs[i, 2], inputs[i, 3]
         fx, fy = scale * (fn * nx + ft * tx), scale * (fn * ny + ft * ty)  # body-frame force, constant
         for j in range(substeps + 1):
             c, sn = math.cos(th), math.sin(th)
@@ -63,16 +65,18 @@ def euler_rollout(poses, mid, tan, s, f_n, f_t, rate, cx, cy, scale, inv_c2, dt,
 
 
 @njit(cache=True)
-def rod_positions(poses, mid, tan, s, cx, cy, radius):
+def rod_positions(poses, faces, s, mid, tan, cx, cy, radius):
     """Rod axis in world (m), ``(N, 2)``: the contact point ``mid + s tan`` less ``radius`` (m) along the inward
-    normal, for scene body-frame ``poses (N, 3)``, faces ``mid``, ``tan (N, 2)`` (centroid frame) and ``s (N,)``
-    (m); ``(cx, cy)`` the area centroid in the scene body frame (m)."""
+    normal, for scene body-frame ``poses (N, 3)``, faces ``faces (N,)`` and offsets ``s (N,)`` (m); ``mid``,
+    ``tan (F, 2)`` every face's midpoint and unit tangent (centroid frame, m), ``(cx, cy)`` the area centroid in
+    the scene body frame (m)."""
     n = poses.shape[0]
     out = np.empty((n, 2))
     for i in range(n):
-        tx, ty = tan[i, 0], tan[i, 1]
-        qx = mid[i, 0] + s[i] * tx + radius * ty  # the inward normal is (-ty, tx)
-        qy = mid[i, 1] + s[i] * ty - radius * tx
+        f = faces[i]
+        tx, ty = tan[f, 0], tan[f, 1]
+        qx = mid[f, 0] + s[i] * tx + radius * ty  # the inward normal is (-ty, tx)
+        qy = mid[f, 1] + s[i] * ty - radius * tx
         c, sn = math.cos(poses[i, 2]), math.sin(poses[i, 2])
         x = poses[i, 0] + c * cx - sn * cy
         y = poses[i, 1] + sn * cx + c * cy
@@ -86,6 +90,6 @@ KERNELS = (euler_rollout, rod_positions)
 
 def warm_up() -> None:
     """Compile (or load from numba's cache) every kernel for the argument types :mod:`.mechanics` passes."""
-    pose, face, one = np.zeros((1, 3)), np.array([[0.0, 0.0]]), np.zeros(1)
-    euler_rollout(pose, face, np.array([[1.0, 0.0]]), one, one, one, one, 0.0, 0.0, 1.0, 1.0, 0.05, 5)
-    rod_positions(pose, face, np.array([[1.0, 0.0]]), one, 0.0, 0.0, 0.0075)
+    pose, face, mid, tan = np.zeros((1, 3)), np.zeros(1, dtype=np.int64), np.zeros((1, 2)), np.array([[1.0, 0.0]])
+    euler_rollout(pose, face, np.zeros((1, 4)), mid, tan, 0.0, 0.0, 1.0, 1.0, 0.05, 5)
+    rod_positions(pose, face, np.zeros(1), mid, tan, 0.0, 0.0, 0.0075)
