@@ -17,10 +17,18 @@ def stack_last(*parts) -> np.ndarray:
     return out
 
 
-def flat_batch(a, shape: tuple, *tail: int, dtype=np.float64) -> np.ndarray:
-    """``a`` broadcast to ``shape + tail`` as one flat C-contiguous batch ``(prod(shape), *tail)`` of ``dtype``:
-    the form compiled kernels take (one argument type whatever the caller's shapes)."""
+def kernel_array(a, shape: tuple | None = None, dtype=np.float64) -> np.ndarray:
+    """``a`` as compiled kernels take it: C-contiguous, writeable (numba types a read-only array apart, so a
+    broadcast view would compile a second signature), of ``dtype``, broadcast to ``shape`` when given."""
     a = np.asarray(a, dtype)
-    if a.shape != shape + tail:
-        a = np.broadcast_to(a, shape + tail)
-    return np.ascontiguousarray(a.reshape((-1, *tail)))
+    if shape is not None and a.shape != shape:
+        a = np.broadcast_to(a, shape)
+    if not a.flags.c_contiguous or not a.flags.writeable:
+        a = np.array(a, dtype, order="C")
+    return a
+
+
+def flat_batch(a, shape: tuple, *tail: int, dtype=np.float64) -> np.ndarray:
+    """``a`` broadcast to ``shape + tail`` as one flat batch ``(prod(shape), *tail)`` of ``dtype``, in the form
+    of :func:`kernel_array` (one argument type whatever the caller's shapes)."""
+    return kernel_array(kernel_array(a, shape + tail, dtype).reshape((-1, *tail)), dtype=dtype)

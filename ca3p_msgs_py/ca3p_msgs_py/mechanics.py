@@ -36,7 +36,7 @@ import numpy as np
 
 from . import geometry
 from . import mechanics_kernels as kernels
-from .arrays import flat_batch, stack_last
+from .arrays import flat_batch, kernel_array, stack_last
 from .scene import Body
 from .tabletop import active_rod_radius
 
@@ -337,7 +337,7 @@ class PushedBody:
         (:func:`ca3p_msgs_py.mechanics_kernels.euler_rollout`) for the whole broadcast batch.
         """
         if np.ndim(pose) == 1 and all(np.ndim(v) == 0 for v in (face, s, f_n, f_t, slide_rate)):
-            path, offsets = self.rollout_batch(np.asarray(pose, float).reshape(1, 3), np.array([face], np.int64),
+            path, offsets = self.rollout_batch(kernel_array(pose).reshape(1, 3), np.array([face], np.int64),
                                                np.array([[s, f_n, f_t, slide_rate]], float), dt, substeps)
             return path[:, 0], offsets[:, 0]  # one input: no broadcasting
         pose, face = np.asarray(pose, float), np.asarray(face, np.int64)
@@ -349,15 +349,15 @@ class PushedBody:
 
     def rollout_batch(self, poses, faces, inputs, dt: float = STEP_TIME, substeps: int = SUBSTEPS):
         """:meth:`rollout_path` of ``N`` flat inputs, no broadcasting: ``poses (N, 3)``, ``faces (N,)`` int64,
-        ``inputs (N, 4)`` rows ``(s, f_n, f_t, slide_rate)``, all C-contiguous. Returns ``(poses (substeps+1, N,
-        3), s (substeps+1, N))``."""
+        ``inputs (N, 4)`` rows ``(s, f_n, f_t, slide_rate)``, each as :func:`ca3p_msgs_py.arrays.kernel_array`
+        gives. Returns ``(poses (substeps+1, N, 3), s (substeps+1, N))``."""
         return kernels.euler_rollout(poses, faces, inputs, *self._kernel_body, float(dt), int(substeps))
 
     def rod_position(self, pose, face, s) -> np.ndarray:
         """Rod axis in world (m): contact point ``- ROD_RADIUS n``, for a scene body-frame ``pose`` (broadcasts)."""
         mid, tan, cx, cy, _, _ = self._kernel_body
         if np.ndim(pose) == 1 and np.ndim(face) == 0 and np.ndim(s) == 0:
-            return kernels.rod_positions(np.asarray(pose, float).reshape(1, 3), np.array([face], np.int64),
+            return kernels.rod_positions(kernel_array(pose).reshape(1, 3), np.array([face], np.int64),
                                          np.array([s], float), mid, tan, cx, cy, ROD_RADIUS)[0]
         pose, face, s = np.asarray(pose, float), np.asarray(face, np.int64), np.asarray(s, float)
         shape = np.broadcast_shapes(pose.shape[:-1], face.shape, s.shape)

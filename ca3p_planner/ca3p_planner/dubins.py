@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from ca3p_msgs_py.arrays import flat_batch
+from ca3p_msgs_py.arrays import flat_batch, kernel_array
 
 from .kernels import dubins as kernels
 
@@ -84,15 +84,14 @@ def sample_paths(q0, words, lengths, rho, ds: float) -> tuple[np.ndarray, np.nda
     """:func:`sample_path` of ``C`` paths in one batch: start poses ``q0 (C, 3)``, ``words`` (C), segment lengths
     ``(C, 3)`` (m), radii ``rho (C,)`` (m). Returns the poses of every path one after the other ``(N, 3)`` and
     the index of each pose's path ``(N,)``."""
-    q0 = np.ascontiguousarray(q0, dtype=np.float64).reshape(-1, 3)
-    return kernels.sample_paths(q0, _turns(words), np.ascontiguousarray(lengths, dtype=np.float64).reshape(-1, 3),
+    q0 = kernel_array(q0).reshape(-1, 3)
+    return kernels.sample_paths(q0, _turns(words), kernel_array(lengths).reshape(-1, 3),
                                 flat_batch(np.asarray(rho, float), (len(q0),)), float(ds))
 
 
 def point_at(q0, word: str, lengths, rho: float, dist: float) -> np.ndarray:
     """Pose at arc length ``dist`` (m) along a Dubins path."""
-    return kernels.point_at(np.ascontiguousarray(q0, dtype=np.float64), _turns([word])[0],
-                            np.ascontiguousarray(lengths, dtype=np.float64), float(rho), float(dist))
+    return kernels.point_at(kernel_array(q0), _turns([word])[0], kernel_array(lengths), float(rho), float(dist))
 
 
 def segment_at(word: str, lengths, dist: float) -> str:

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-from ca3p_msgs_py.arrays import flat_batch
+from ca3p_msgs_py.arrays import flat_batch, kernel_array
 from ca3p_msgs_py.mechanics import F_MAX, SLIDE_RATE_MAX, STEP_TIME, SUBSTEPS, PushedBody
 
 from .kernels import reachable as kernels
@@ -84,7 +84,7 @@ class ReachableSets:
         self.sample_ratio = np.array(ratios)
         self.sample_slide = np.array(slides)
         self.n_samples = len(ratios)
-        self.w2 = np.ascontiguousarray(METRIC_WEIGHTS**2, dtype=np.float64)
+        self.w2 = kernel_array(METRIC_WEIGHTS**2)
         self._sliding = self.sample_slide != 0
         self._faces = np.arange(self.n_faces)
         self._limit = np.array([body.offset_limit(f) for f in range(self.n_faces)])
@@ -139,10 +139,9 @@ class ReachableSets:
         n = len(poses)
         use_switch = current_face is not None and bool(switch_penalty)
         found, node, face, sample, alpha, d2 = kernels.project(
-            np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(poses, dtype=np.float64),
-            np.ascontiguousarray(reach, dtype=np.float64),
-            np.ascontiguousarray(self.ray_norms(reach) if norms is None else norms, dtype=np.float64),
-            np.ascontiguousarray(np.broadcast_to(ray_ok, reach.shape[:-1]), dtype=np.bool_),
+            kernel_array(q), kernel_array(poses), kernel_array(reach),
+            kernel_array(self.ray_norms(reach) if norms is None else norms),
+            kernel_array(ray_ok, reach.shape[:-1], np.bool_),
             flat_batch(0 if current_face is None else current_face, (n,), dtype=np.int64), use_switch,
             float(switch_penalty), float(slide_penalty), self._sliding, self.w2)
         return NearestPoint(int(node), int(face), int(sample), float(alpha), float(d2)) if found else NO_NEAREST_POINT
@@ -152,15 +151,15 @@ class ReachableSets:
 
         Returns the :class:`Push`, its predicted end pose and the predicted weighted squared distance.
         """
-        pose = np.ascontiguousarray(pose, dtype=np.float64)
+        pose = kernel_array(pose)
         if self.sample_slide[sample] != 0:
             ratios = np.array([self.sample_ratio[sample]])
             slides = np.array([self.sample_slide[sample]])
         else:
             ratios, slides = FINE_RATIOS, np.zeros_like(FINE_RATIOS)
         end, _, _, _ = self.end_poses(pose, face, s0, ratios, slides)
-        q = np.ascontiguousarray(q, dtype=np.float64)
-        j, a = kernels.best_scale(q, pose, np.ascontiguousarray(end.reshape(-1, 3)), self.w2, MIN_STEP_ALPHA)
+        q = kernel_array(q)
+        j, a = kernels.best_scale(q, pose, kernel_array(end.reshape(-1, 3)), self.w2, MIN_STEP_ALPHA)
         end, f_n, f_t, rate = self.end_poses(pose, face, s0, ratios[j], slides[j], scale=a)
         push = Push(face, float(s0), float(f_n), float(f_t), float(rate))
-        return push, end, float(kernels.residual(q, end, self.w2))
+        return push, end, float(kernels.residual(q, kernel_array(end), self.w2))

@@ -85,3 +85,18 @@ def test_rod_position_matches_numpy(bodies):
 def test_warm_up_covers_every_kernel():
     mechanics_kernels.warm_up()
     assert all(k.signatures for k in mechanics_kernels.KERNELS)
+
+
+def test_broadcast_and_read_only_inputs_compile_nothing_new(bodies):
+    """The wrappers hand the kernels writeable C-contiguous arrays whatever they get: numba types a read-only or
+    strided array apart and would compile again inside a plan."""
+    mechanics_kernels.warm_up()
+    counts = [len(k.signatures) for k in mechanics_kernels.KERNELS]
+    body = bodies[0]
+    pose = np.broadcast_to(np.array([0.1, 0.2, 0.3]), (4, 3))  # read-only
+    column = np.zeros((4, 2))[:, 0]  # strided
+    body.rollout(pose, np.arange(4) % body.n_faces, column, 0.2, 0.0, 0.0)
+    body.rollout(pose[0], 0, 0.0, 0.2, 0.0, 0.0)
+    body.rod_position(pose, 0, column)
+    body.rod_position(pose[1], 1, 0.0)
+    assert [len(k.signatures) for k in mechanics_kernels.KERNELS] == counts
