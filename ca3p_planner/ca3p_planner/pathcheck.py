@@ -9,11 +9,13 @@ plan still goes through the interaction model.
 from __future__ import annotations
 
 import numpy as np
+from ca3p_msgs_py.arrays import kernel_array
 from ca3p_msgs_py.mechanics import ROD_RADIUS, PushedBody
 from ca3p_msgs_py.scene import FIXED, Scene
 from ca3p_msgs_py.tolerances import BODY_OVERLAP, FIXED_OVERLAP, ROD_OVERLAP
 
 from .collision import circle_pairs_near, disc_polygon_distance, pad_polygons, sat_depth, transform_many
+from .kernels import pathcheck as kernels
 
 #: Intermediate configurations checked per step (as the validator does).
 SWEEP_SAMPLES = 8
@@ -31,13 +33,14 @@ class PathChecker:
 
     def __init__(self, scene: Scene, body: PushedBody):
         self.scene, self.body = scene, body
-        self.target_vertices = np.asarray(scene.target.shape.vertices, float)
+        self.target_vertices = kernel_array(scene.target.shape.vertices)
         fixed = [b.polygon() for b in scene.obstacles if b.kind == FIXED]
         self.fixed = pad_polygons(fixed) if fixed else np.zeros((0, 3, 2))
         self.fixed_poses = np.array([b.pose for b in scene.obstacles if b.kind == FIXED], float).reshape(-1, 3)
         obstacles = scene.obstacles
         self.vertices = pad_polygons([b.shape.vertices for b in obstacles]) if obstacles else np.zeros((0, 3, 2))
         self.x, self.y = scene.workspace_x, scene.workspace_y
+        self._bounds = tuple(float(v) for v in (*self.x, *self.y))
         self.is_fixed = np.array([b.kind == FIXED for b in obstacles], bool)
         m = len(obstacles)
         iu = np.triu_indices(m, 1)
@@ -55,26 +58,21 @@ class PathChecker:
         rod in the workspace, the rod out of every obstacle (ROD_TOLERANCE), every body out of the fixed ones
         (FIXED_TOLERANCE) and every pair of bodies that may move within OVERLAP_TOLERANCE (the pairs the step
         moves: two still bodies keep the overlap they had at the start)."""
-        a = (np.arange(1, samples + 1) / (samples + 1))[:, None]
-        p0, p1 = np.asarray(pose0, float), np.asarray(pose1, float)
-        d = p1 - p0
-        d[2] = (d[2] + np.pi) % (2 * np.pi) - np.pi
-        poses = p0 + a * d
-        o0, o1 = np.asarray(obstacles0, float).reshape(-1, 3), np.asarray(obstacles1, float).reshape(-1, 3)
-        do = o1 - o0
-        do[:, 2] = (do[:, 2] + np.pi) % (2 * np.pi) - np.pi
-        obs = o0[None] + a[:, :, None] * do[None]  # (S, M, 3)
-        rods = self.body.rod_position(poses, face, s0 + a[:, 0] * (s1 - s0))
-        if not self.valid_mask(poses, rods, fixed=False).all():
+        p0 = kernel_array(pose0)
+        o0 = kernel_array(obstacles0).reshape(-1, 3)
+        poses, obs, offsets, moved, d = kernels.sweep_samples(p0, kernel_array(pose1), o0,
+                                                             kernel_array(obstacles1).reshape(-1, 3), float(s0),
+                                                             float(s1), int(samples))
+        rods = self.body.rod_position(poses, face, offsets)
+        poly, inside = self._in_workspace(poses, rods, 0.0)  # (S, K, 2), (S,)
+        if not inside.all():
             return False
         if not len(self.vertices):
             return True
-        moved = np.any(np.abs(do) > 1e-12, axis=1)  # (M,) obstacles the step moves
         reach = self.target_radius + 2.5 * ROD_RADIUS + float(np.hypot(d[0], d[1])) + BROAD_PHASE_MARGIN
         far = np.hypot(*(o0[:, :2] - p0[:2]).T) > reach + self.radii
         if not moved.any() and far.all():
             return True  # broad phase: nothing within reach of the target and the rod
-        poly = transform_many(self.target_vertices, poses)  # (S, K, 2)
         opoly = transform_many(self.vertices, obs)  # (S, M, K, 2)
         near = ~far | moved  # a still obstacle out of reach cannot meet the target or the rod
         depth = sat_depth(poly[:, None], opoly[:, near])  # (S, m)
@@ -97,13 +95,8 @@ class PathChecker:
         (``fixed``) clear of the fixed obstacles (touching allowed). Boolean ``(...)``."""
         poses = np.asarray(poses, float)
         shape = poses.shape[:-1]
-        poses = poses.reshape(-1, 3)
-        rods = np.asarray(rods, float).reshape(-1, 2)
-        poly = transform_many(self.target_vertices, poses)
-        ok = ((poly[..., 0] >= self.x[0]) & (poly[..., 0] <= self.x[1])
-              & (poly[..., 1] >= self.y[0]) & (poly[..., 1] <= self.y[1])).all(-1)
-        ok &= ((rods[:, 0] >= self.x[0] + ROD_RADIUS) & (rods[:, 0] <= self.x[1] - ROD_RADIUS)
-               & (rods[:, 1] >= self.y[0] + ROD_RADIUS) & (rods[:, 1] <= self.y[1] - ROD_RADIUS))
+        poses, rods = kernel_array(poses).reshape(-1, 3), kernel_array(rods).reshape(-1, 2)
+        poly, ok = self._in_workspace(poses, rods, 0.0)
         if fixed and len(self.fixed):
             ok &= self._clear_of(poses, poly, rods, self.fixed, self.fixed_poses, self.fixed_radii,
                                  max_depth=FIXED_TOLERANCE, min_rod_gap=-ROD_TOLERANCE)
@@ -120,13 +113,9 @@ class PathChecker:
         """Per pose ``(N, 3)``: the target (and the rod at the midpoint of ``face``, one or ``(N,)``) stays in
         the workspace and keeps more than ``gap`` (m, SAT lower bound) from the fixed obstacles or, when
         ``obstacle_poses (M, 3)`` (every scene obstacle, file order) is given, from every obstacle. Boolean ``(N,)``."""
-        poses = np.asarray(poses, float).reshape(-1, 3)
-        poly = transform_many(self.target_vertices, poses)  # (N, K, 2)
+        poses = kernel_array(poses).reshape(-1, 3)
         rod = self.body.rod_position(poses, face, 0.0)  # (N, 2)
-        ok = ((poly[..., 0] >= self.x[0] - 1e-9) & (poly[..., 0] <= self.x[1] + 1e-9)
-              & (poly[..., 1] >= self.y[0] - 1e-9) & (poly[..., 1] <= self.y[1] + 1e-9)).all(-1)
-        ok &= ((rod[:, 0] >= self.x[0] + ROD_RADIUS - 1e-9) & (rod[:, 0] <= self.x[1] - ROD_RADIUS + 1e-9)
-               & (rod[:, 1] >= self.y[0] + ROD_RADIUS - 1e-9) & (rod[:, 1] <= self.y[1] - ROD_RADIUS + 1e-9))
+        poly, ok = self._in_workspace(poses, rod, 1e-9)  # (N, K, 2), (N,)
         obstacles, centres, radii = self.fixed, self.fixed_poses, self.fixed_radii
         if obstacle_poses is not None:
             centres, radii = np.asarray(obstacle_poses, float).reshape(-1, 3), self.radii
@@ -135,6 +124,11 @@ class PathChecker:
             ok &= self._clear_of(poses, poly, rod, obstacles, centres, radii, max_depth=-gap, min_rod_gap=0.0,
                                  strict_rod=True)
         return ok
+
+    def _in_workspace(self, poses, rods, slack: float) -> tuple[np.ndarray, np.ndarray]:
+        """The target footprint at ``poses (N, 3)`` in world ``(N, K, 2)``, and per pose whether it and the rod disc
+        at ``rods (N, 2)`` lie in the workspace grown by ``slack`` (m) ``(N,)``."""
+        return kernels.footprints_in_workspace(self.target_vertices, poses, rods, *self._bounds, ROD_RADIUS, slack)
 
     def _clear_of(self, poses, poly, rods, obstacles, obstacle_poses, radii, max_depth: float, min_rod_gap: float,
                   strict_rod: bool = False) -> np.ndarray:
