@@ -17,7 +17,6 @@ from ca3p_msgs_py.arrays import flat_batch, kernel_array
 from .kernels import dubins as kernels
 
 WORDS = ("LSL", "RSR", "LSR", "RSL", "RLR", "LRL")
-TWO_PI = 2.0 * math.pi
 _TURN = {"L": 1, "S": 0, "R": -1}
 
 
