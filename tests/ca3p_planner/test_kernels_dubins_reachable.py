@@ -38,7 +38,7 @@ def _arc_close(a, b, rho):
     """Segment lengths equal up to TOL, where an arc of ~0 may come out as a full turn ``2 pi rho`` (the heading
     difference's sign at the last bit decides which: libm's atan2 and numpy's may differ there)."""
     both_inf = np.isinf(a) & np.isinf(b)
-    d = np.abs(np.where(both_inf, 0.0, a - b))
+    d = np.abs(np.where(both_inf, 0.0, a) - np.where(both_inf, 0.0, b))
     turn = 2 * np.pi * rho
     return (d <= TOL) | (np.abs(d - turn) <= TOL * 10)
 
