@@ -16,6 +16,7 @@ PACKAGES = {"ca3p_msgs_py": "ca3p_msgs_py", "ca3p_planner": "ca3p_planner", "ca3
 ROSDEP_KEYS = {
     "numpy": "python3-numpy", "numba": "python3-numba", "scipy": "python3-scipy", "yaml": "python3-yaml",
     "matplotlib": "python3-matplotlib",
+    "llvmlite": "python3-numba",  # numba's code generator, installed with it (the polygon kernels' fma intrinsic)
     "PIL": "python3-pil", "cv2": "python3-opencv", "pybullet": "python3-pybullet-pip",
     "pybullet_utils": "python3-pybullet-pip", "osqp": None, "mcap": None,
     "rclpy": "rclpy", "ament_index_python": "ament_index_python", "std_msgs": "std_msgs",
