@@ -5,6 +5,8 @@ PY := $(VENV)/bin/python
 PACKAGES := ca3p_msgs_py ca3p_planner ca3p_sim ca3p_perception ca3p_controller bringup
 STAMP := $(VENV)/.installed
 SETUPS := $(foreach p,$(PACKAGES),$(p)/setup.py)
+# upstream interface packages (tf2_msgs, nav2_msgs) built into .venv when it lacks them
+INTERFACES := $(shell find ca3p_msgs_py/interfaces -type f)
 export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MKL_NUM_THREADS ?= 1
@@ -15,10 +17,11 @@ all: test
 
 venv: $(STAMP)
 
-$(STAMP): requirements.txt constraints.txt $(SETUPS)
+$(STAMP): requirements.txt constraints.txt $(SETUPS) $(INTERFACES)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade "pip>=23" "setuptools==79.0.1" "wheel==0.48.0"
 	$(PY) -m pip install --quiet -r requirements.txt -c constraints.txt
+	sh ca3p_msgs_py/interfaces/build.sh $(VENV) build/interfaces
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation --config-settings editable_mode=compat $(foreach p,$(PACKAGES),-e ./$(p))
 	touch $(STAMP)
 

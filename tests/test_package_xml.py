@@ -23,6 +23,7 @@ ROSDEP_KEYS = {
     "visualization_msgs": "visualization_msgs", "diagnostic_msgs": "diagnostic_msgs",
     "trajectory_msgs": "trajectory_msgs", "builtin_interfaces": "builtin_interfaces",
     "rcl_interfaces": "rcl_interfaces", "rosgraph_msgs": "rosgraph_msgs", "std_srvs": "std_srvs",
+    "tf2_msgs": "tf2_msgs", "nav2_msgs": "nav2_msgs",  # built into .venv at set-up (ca3p_msgs_py/interfaces/)
     **{p: folder for folder, p in PACKAGES.items()},
 }
 
