@@ -105,10 +105,25 @@ class Bringup:
         if self.cfg.camera_rate > 0:
             n.create_subscription(Image, names.CAMERA_IMAGE, self._on_image, qos_for(names.CAMERA_IMAGE), raw=True)
         self.goal_pub = n.create_publisher(PoseStamped, names.GOAL_POSE, qos_for(names.GOAL_POSE))
+        if "sim" not in self.cfg.nodes:  # a real robot: where its base stands goes on TF from here (else the sim's)
+            self.publish_robot_base()
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(n)
         self.spin_thread = threading.Thread(target=self._spin, name="ca3p_bringup_spin", daemon=True)
         self.spin_thread.start()
+
+    def publish_robot_base(self) -> None:
+        """/tf_static world -> ``base_link``: the UR5 base pose of the scene, else of ``tabletop.yaml``."""
+        from ca3p_msgs_py.codecs.tf import transform_from_planar
+        from ca3p_msgs_py.ros.tf import StaticTfPublisher
+        from ca3p_msgs_py.tabletop import load_tabletop
+
+        from ca3p_msgs_py import names
+
+        self.tf_static = StaticTfPublisher(self.node)
+        base = load_tabletop().base_pose_for(self.scene)
+        self.tf_static.send([transform_from_planar(names.ROBOT_BASE_FRAME, self.node.get_clock().now().nanoseconds,
+                                                   base)])
 
     def _spin(self) -> None:
         while not self.stop_event.is_set() and self.exit_code is None and self.executor.context.ok():

@@ -5,10 +5,11 @@ executes only the control sequence whose id matches the answer and whose start i
 state, and replans from the current state when tracking fails (:mod:`ca3p_controller.supervisor`).
 It publishes the rod tip velocity on ``pusher/cmd_vel`` (TwistStamped, world) at ``control_rate``
 of the node's clock (sim time under ``use_sim_time``) and one status per tick on ``/diagnostics``
-(``ca3p_controller: execution``). ``controller/stop`` (Trigger) ends the run and stops the pusher;
-``controller/pause`` (SetBool) holds it (the plan's clock stops with it). The pusher stops when
-the rod pose goes stale, or the target's while the rod touches it. Before each /plan request the
-rod leaves the camera's line of sight to the target and the node waits for a fresh target pose
+(``ca3p_controller: execution``); ``/tf`` world -> ``rod_tip``, each rod tip position it takes in (its
+stamp; axes parallel to world: the node uses the position only). ``controller/stop`` (Trigger) ends
+the run and stops the pusher; ``controller/pause`` (SetBool) holds it (the plan's clock stops with
+it). The pusher stops when the rod pose goes stale, or the target's while the rod touches it. Before
+each /plan request the rod leaves the camera's line of sight to the target and the node waits for a fresh target pose
 (``clear_view``; the camera position from ``tabletop_file``). A run succeeds when the plan is executed and
 the target is within the scene's ``goal.execution_tolerance`` of the goal; otherwise it replans
 (bounded by ``max_replans``); a 1-step plan (the goal already met) is success with nothing executed. A
@@ -29,12 +30,14 @@ from ca3p_msgs_py.codecs.plan_msgs import trajectory_to_plan
 from ca3p_msgs_py.codecs.plan_request import make_plan_request, twist_command
 from ca3p_msgs_py.codecs.pose import planar_from_pose_stamped
 from ca3p_msgs_py.codecs.scene_markers import markers_to_scene
+from ca3p_msgs_py.codecs.tf import transform_stamped
 from ca3p_msgs_py.codecs.time import time_to_ns
 from ca3p_msgs_py.errors import CodecError, SceneError
 from ca3p_msgs_py.mechanics import PushedBody
 from ca3p_msgs_py.ros.parameters import declare_table
 from ca3p_msgs_py.ros.qos import LATCHED_QOS, qos_for
 from ca3p_msgs_py.ros.spin import run_node
+from ca3p_msgs_py.ros.tf import TfPublisher
 from ca3p_msgs_py.scene_io import load_scene
 from ca3p_msgs_py.tabletop import load_tabletop
 from diagnostic_msgs.msg import DiagnosticArray
@@ -82,6 +85,7 @@ class ControllerNode(Node):
         self._reported = (RunState.IDLE, 0, 0)  # (state, replans, plan failures) last logged
         self.cmd_pub = self.create_publisher(TwistStamped, names.PUSHER_COMMAND, qos_for(names.PUSHER_COMMAND))
         self.diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos_for(names.DIAGNOSTICS))
+        self.tf = TfPublisher(self)
         # every callback is guarded: an exception ends in a refusal with its reason (logged, in the status)
         guard = self._guarded
         self.create_subscription(PoseStamped, names.GOAL_POSE, guard("goal", self.on_goal, self._goal_failed),
@@ -207,6 +211,7 @@ class ControllerNode(Node):
             self.get_logger().warning(f"rod tip pose ignored: not finite {rod.tolist()}", throttle_duration_sec=2.0)
             return
         self.rod, self.rod_stamp = rod, time_to_ns(msg.header.stamp) * 1e-9
+        self.tf.send([transform_stamped(names.ROD_TIP_FRAME, time_to_ns(msg.header.stamp), rod)])
 
     def on_stop(self, request, response):
         self._halt()

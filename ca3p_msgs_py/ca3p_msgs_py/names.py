@@ -5,9 +5,19 @@ in the default namespace they resolve to ``/plan``, ``/goal_pose`` and so on.
 See ``docs/contract.md`` for types, QoS and units.
 """
 
-# frames (REP 103/105)
+# frames (REP 103/105); every TF frame's parent is WORLD_FRAME, and a body's frame is its scene name
 WORLD_FRAME = "world"
-CAMERA_OPTICAL_FRAME = "camera_optical_frame"
+CAMERA_OPTICAL_FRAME = "camera_optical_frame"  # REP 103 optical: z forward, x right, y down
+ROBOT_BASE_FRAME = "base_link"  # the UR5 base (DH frame 0: on the table top, z up)
+ROD_TIP_FRAME = "rod_tip"  # the rod tip the controller uses, axes parallel to world
+
+
+def ground_truth_frame(frame: str) -> str:
+    """The sim's ground-truth twin of a frame: ``sim/<frame>`` (``sim/target``, ``sim/rod_tip``)."""
+    return "sim/" + frame
+
+
+SIM_ROD_TIP_FRAME = ground_truth_frame(ROD_TIP_FRAME)
 
 # topics
 CLOCK = "/clock"  # absolute, as rclpy's use_sim_time expects
@@ -26,6 +36,8 @@ PUSHER_COMMAND = "pusher/cmd_vel"  # geometry_msgs/TwistStamped, world frame
 ROD_TIP_POSE = "sim/rod_tip_pose"  # geometry_msgs/PoseStamped
 JOINT_STATES = "joint_states"  # sensor_msgs/JointState
 ROBOT_MARKERS = "sim/robot_markers"  # visualization_msgs/MarkerArray
+TF = "/tf"  # tf2_msgs/TFMessage (absolute, as tf2 listens)
+TF_STATIC = "/tf_static"  # tf2_msgs/TFMessage, latched
 
 # services
 PLAN_SERVICE = "plan"  # nav_msgs/srv/GetPlan

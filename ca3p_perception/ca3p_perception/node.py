@@ -8,7 +8,10 @@ QoS (best effort, KEEP_LAST ``qos_depth``); publishes
   measurement, ``color.a`` = confidence ``1 / (1 + reprojection px)``;
 - ``/diagnostics``: status ``ca3p_perception: markers`` (markers seen, missing and hidden bodies,
   rejected and unknown ids, world-frame state, time per frame);
-- ``perception/debug_image`` (``rgb8``): the image with detected markers and body axes drawn.
+- ``perception/debug_image`` (``rgb8``): the image with detected markers and body axes drawn;
+- ``/tf_static`` world -> ``camera_optical_frame`` (the world frame's source: ``tabletop.yaml`` at start, or
+  the reference-marker estimate, sent again when it changes), ``/tf`` world -> each body measured in an image
+  (frame = body name, stamped with that image).
 
 Run: ``ros2 run ca3p_perception perception_node --ros-args -p scene_file:=paper_scene0`` (or
 ``ca3p-perception-node``). Parameters: ``perception_node --help`` (:mod:`ca3p_perception.parameters`).
@@ -20,12 +23,15 @@ import sys
 import time
 
 import cv2
+import numpy as np
 from ca3p_msgs_py.codecs.diagnostics import ERROR, OK, WARN, diagnostic_array, make_status
 from ca3p_msgs_py.codecs.scene_markers import scene_to_markers
+from ca3p_msgs_py.codecs.tf import scene_transforms, transform_from_matrix
 from ca3p_msgs_py.codecs.time import time_to_ns
 from ca3p_msgs_py.ros.parameters import declare_table
 from ca3p_msgs_py.ros.qos import RELIABLE_QOS
 from ca3p_msgs_py.ros.spin import run_node
+from ca3p_msgs_py.ros.tf import StaticTfPublisher, TfPublisher
 from ca3p_msgs_py.scene_io import load_scene
 from ca3p_msgs_py.tabletop import load_tabletop
 from diagnostic_msgs.msg import DiagnosticArray
@@ -59,6 +65,9 @@ class PerceptionNode(Node):
         self.scene_pub = self.create_publisher(MarkerArray, p["scene_topic"], RELIABLE_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, RELIABLE_QOS)
         self.debug_pub = self.create_publisher(Image, p["debug_image_topic"], qos)
+        self.tf, self.tf_static = TfPublisher(self), StaticTfPublisher(self)
+        self.camera_T: np.ndarray | None = None  # T_world_optical last sent on /tf_static
+        self.publish_camera_frame()
         self.info_problem = "no CameraInfo received yet"
         self.info_size = (0, 0)
         self.frames = 0
@@ -72,6 +81,7 @@ class PerceptionNode(Node):
             self.core = ScenePerception(self.scene, core_config(self.p, self.tabletop), self.tabletop)
             if intrinsics is not None:
                 self.core.set_intrinsics(*intrinsics)
+            self.publish_camera_frame()
         self.get_logger().info(f"parameters changed: {changed}")
 
     def on_info(self, msg: CameraInfo) -> None:
@@ -109,6 +119,8 @@ class PerceptionNode(Node):
             out = scene_to_markers(scene, {n: int(e.stamp_ns) for n, e in est.items()},
                                    {n: float(e.confidence) for n, e in est.items()})
             self.scene_pub.publish(out)
+            self.tf.send(scene_transforms(scene, {n: int(e.stamp_ns) for n, e in est.items() if e.seen_now}))
+        self.publish_camera_frame()
         dt = time.perf_counter() - t0
         self.publish_result(res, dt)
         if self.p["publish_debug_image"] and self.debug_pub.get_subscription_count() > 0:
@@ -118,6 +130,14 @@ class PerceptionNode(Node):
             img.header.stamp, img.header.frame_id = msg.header.stamp, msg.header.frame_id
             self.debug_pub.publish(img)
         self.frames += 1
+
+    def publish_camera_frame(self) -> None:
+        """/tf_static world -> camera optical frame, when the world frame is known and differs from the last sent."""
+        T = self.core.world.current()
+        if T is not None and (self.camera_T is None or not np.array_equal(T, self.camera_T)):
+            self.camera_T = np.array(T)
+            stamp_ns = self.get_clock().now().nanoseconds
+            self.tf_static.send([transform_from_matrix(names.CAMERA_OPTICAL_FRAME, stamp_ns, T)])
 
     def publish_result(self, res: FrameResult, dt: float) -> None:
         level = OK if res.ok and not res.missing else (WARN if res.ok else ERROR)

@@ -3,27 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+from ca3p_msgs_py.transforms import quaternion_from_matrix
 
-
-def quaternion_from_matrix(r: np.ndarray) -> tuple[float, float, float, float]:
-    """Unit quaternion ``(x, y, z, w)`` of a 3x3 rotation matrix (Shepperd's method)."""
-    r = np.asarray(r, float)
-    tr = float(np.trace(r))
-    if tr > 0.0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = ((r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s, 0.25 * s)
-    else:
-        i = int(np.argmax(np.diag(r)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + r[i, i] - r[j, j] - r[k, k])
-        v = [0.0, 0.0, 0.0]
-        v[i] = 0.25 * s
-        v[j] = (r[j, i] + r[i, j]) / s
-        v[k] = (r[k, i] + r[i, k]) / s
-        q = (v[0], v[1], v[2], (r[k, j] - r[j, k]) / s)
-    q = np.array(q, float)
-    q /= np.linalg.norm(q)
-    return tuple(float(c) for c in q)
+__all__ = ["arm_segments", "quaternion_from_matrix"]
 
 
 def arm_segments(frames_world: np.ndarray, rod_length: float) -> list[tuple[np.ndarray, np.ndarray, str]]:

@@ -6,9 +6,10 @@ A loop thread owns the :class:`~ca3p_sim.world.SimWorld`: it steps the physics, 
 freely; with no command for ``lockstep_wait`` wall seconds it goes on anyway). It publishes
 ``/clock`` (at most 100 Hz), the camera image (rgb8) and CameraInfo (sensor-data QoS), the
 latched camera pose, the ground-truth scene, the rod tip pose, joint states and the arm's
-markers, every message stamped with sim time. The command watchdog (``command_timeout`` s of
-sim time) stops the arm when commands stop. ``sim/reset`` (std_srvs/Trigger) restores the
-scene's initial state.
+markers, every message stamped with sim time; on ``/tf_static`` world -> ``base_link`` (the UR5 base),
+on ``/tf`` (with the scene state) world -> ``sim/<body>`` and ``sim/rod_tip``, the ground truth. The
+command watchdog (``command_timeout`` s of sim time) stops the arm when commands stop. ``sim/reset``
+(std_srvs/Trigger) restores the scene's initial state.
 """
 
 from __future__ import annotations
@@ -23,10 +24,12 @@ import numpy as np
 import rclpy
 from ca3p_msgs_py.codecs.plan_request import velocity_from_twist
 from ca3p_msgs_py.codecs.scene_markers import scene_to_markers
+from ca3p_msgs_py.codecs.tf import scene_transforms, transform_from_matrix
 from ca3p_msgs_py.codecs.time import ns_to_time
 from ca3p_msgs_py.ros.parameters import declare_table
 from ca3p_msgs_py.ros.qos import qos_for
 from ca3p_msgs_py.ros.spin import run_node
+from ca3p_msgs_py.ros.tf import StaticTfPublisher, TfPublisher
 from ca3p_msgs_py.scene_io import load_scene
 from ca3p_msgs_py.tabletop import load_tabletop
 from geometry_msgs.msg import Point, PoseStamped, TwistStamped
@@ -90,6 +93,7 @@ class SimNode(Node):
         self.pub_tip = pub(PoseStamped, names.ROD_TIP_POSE, qos_for(names.ROD_TIP_POSE))
         self.pub_joints = pub(JointState, names.JOINT_STATES, qos_for(names.JOINT_STATES))
         self.pub_robot = pub(MarkerArray, names.ROBOT_MARKERS, qos_for(names.ROBOT_MARKERS))
+        self.tf, self.tf_static = TfPublisher(self), StaticTfPublisher(self)
         self.create_subscription(TwistStamped, names.PUSHER_COMMAND, self._on_command, qos_for(names.PUSHER_COMMAND))
         self.create_service(Trigger, names.SIM_RESET, self._on_reset)
         self._lock = threading.Lock()
@@ -100,6 +104,8 @@ class SimNode(Node):
         self._last_cmd_wall = time.monotonic()
         self._reset_events: list[threading.Event] = []
         self._publish_camera_pose()
+        self.tf_static.send([transform_from_matrix(names.ROBOT_BASE_FRAME, _ns(self.world.time),
+                                                   self.world.T_world_base)])
         self._go.set()
 
     # ------------------------------------------------------------------ callbacks
@@ -248,6 +254,10 @@ class SimNode(Node):
         self.pub_tip.publish(msg)
         truth = w.scene.with_poses(w.body_poses())
         self.pub_truth.publish(scene_to_markers(truth, stamps_ns=_ns(t)))
+        tip_frame = np.array(f)
+        tip_frame[:3, 3] = tip
+        self.tf.send(scene_transforms(truth, _ns(t), names.ground_truth_frame)
+                     + [transform_from_matrix(names.SIM_ROD_TIP_FRAME, _ns(t), tip_frame)])
 
     def _publish_markers(self, t: float) -> None:
         w = self.world

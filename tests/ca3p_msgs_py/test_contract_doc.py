@@ -27,5 +27,6 @@ def test_every_code_key_and_column_is_documented():
     assert PLANNER_STATUS_NAME in DOC
     for col in names.CONTROL_COLUMNS:
         assert f"`{col}`" in DOC, col
-    for ns in (names.NS_TARGET, names.NS_MOVABLE, names.NS_FIXED, names.WORLD_FRAME, names.CAMERA_OPTICAL_FRAME):
+    for ns in (names.NS_TARGET, names.NS_MOVABLE, names.NS_FIXED, names.WORLD_FRAME, names.CAMERA_OPTICAL_FRAME,
+               names.ROBOT_BASE_FRAME, names.ROD_TIP_FRAME, names.SIM_ROD_TIP_FRAME):
         assert f"`{ns}`" in DOC, ns

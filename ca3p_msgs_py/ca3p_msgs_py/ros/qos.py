@@ -10,6 +10,8 @@
 - :data:`SERVICE_QOS`: the ``/plan`` server: reliable, volatile, KEEP_LAST :data:`BURST_DEPTH`.
 - :data:`STATUS_QOS`: the planner's status publisher on ``/diagnostics``: :data:`RELIABLE_QOS` with
   KEEP_LAST :data:`BURST_DEPTH` (history depth is no part of QoS matching: every reliable subscriber matches).
+- :data:`TF_QOS` / :data:`TF_STATIC_QOS`: ``/tf`` and ``/tf_static``, tf2_ros's broadcaster profiles
+  (reliable, volatile, KEEP_LAST 100; reliable, transient local, KEEP_LAST 1).
 - :data:`TOPIC_QOS`: the profile of every topic in :mod:`ca3p_msgs_py.names`.
 
 Example::
@@ -46,6 +48,12 @@ STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=Durab
 #: /clock: what rclpy's time source subscribes with (best effort would also match).
 CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE,
                        history=HistoryPolicy.KEEP_LAST, depth=1)
+#: /tf: tf2_ros's DynamicBroadcasterQoS, so tf2 listeners and RViz match it as they match tf2_ros broadcasters.
+TF_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                    history=HistoryPolicy.KEEP_LAST, depth=100)
+#: /tf_static: tf2_ros's StaticBroadcasterQoS; each publisher sends all its static frames in one message.
+TF_STATIC_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                           history=HistoryPolicy.KEEP_LAST, depth=1)
 
 #: QoS of every topic of the contract, by its name in :mod:`ca3p_msgs_py.names`.
 TOPIC_QOS: dict[str, QoSProfile] = {
@@ -65,6 +73,8 @@ TOPIC_QOS: dict[str, QoSProfile] = {
     names.ROD_TIP_POSE: RELIABLE_QOS,
     names.JOINT_STATES: RELIABLE_QOS,
     names.ROBOT_MARKERS: RELIABLE_QOS,
+    names.TF: TF_QOS,
+    names.TF_STATIC: TF_STATIC_QOS,
 }
 
 
