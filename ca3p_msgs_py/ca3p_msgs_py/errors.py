@@ -19,6 +19,8 @@ class PlanCode(str, enum.Enum):  # noqa: UP042 - str() and format() kept as they
     WORKER_DIED = "worker_died"  # the planner's worker process died (and the one restarted for the request too)
     TIMEOUT = "timeout"  # the time limit passed without a plan
     NO_PATH = "no_path"  # the node cap passed without a plan
+    INVALID_PLANNER = "invalid_planner"  # a planner name (the action's planner_id) the node does not have
+    CANCELLED = "cancelled"  # the caller cancelled the request (the action's cancel): the search was stopped
 
 
 class SceneError(ValueError):

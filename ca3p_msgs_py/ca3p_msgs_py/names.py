@@ -39,8 +39,9 @@ ROBOT_MARKERS = "sim/robot_markers"  # visualization_msgs/MarkerArray
 TF = "/tf"  # tf2_msgs/TFMessage (absolute, as tf2 listens)
 TF_STATIC = "/tf_static"  # tf2_msgs/TFMessage, latched
 
-# services
+# services and actions
 PLAN_SERVICE = "plan"  # nav_msgs/srv/GetPlan
+COMPUTE_PATH_TO_POSE_ACTION = "compute_path_to_pose"  # nav2_msgs/action/ComputePathToPose (Nav2's planner name)
 SIM_RESET = "sim/reset"  # std_srvs/srv/Trigger
 CONTROLLER_STOP = "controller/stop"  # std_srvs/srv/Trigger
 CONTROLLER_PAUSE = "controller/pause"  # std_srvs/srv/SetBool

@@ -6,8 +6,12 @@ staleness per body (strict for the target, lenient for an obstacle that is merel
 a request into a checked :class:`~ca3p_planner.problem.PlanningProblem`, and runs the planner in a
 worker process so that the caller (the node's executor) stays responsive. One plan runs at a time:
 a request that arrives while one runs is refused with ``PlanCode.BUSY`` (documented in
-``docs/contract.md``), never dropped silently. A worker that dies is restarted once for the same request;
-when the new one dies too the request is answered ``PlanCode.WORKER_DIED``.
+``docs/contract.md``), never dropped silently; :meth:`~PlanningService.reserve` takes the one slot ahead of a
+request (the action refuses a goal at once when it cannot). A worker that dies is restarted once for the same
+request; when the new one dies too the request is answered ``PlanCode.WORKER_DIED``.
+:meth:`~PlanningService.cancel` stops the running search by ending the worker process (the request answers
+``PlanCode.CANCELLED``); the next request starts a fresh, warmed worker. No flag reaches into the search, so
+the planner's code stays as it is and a search stuck anywhere (a kernel, an LCP) stops all the same.
 
 Times: ``now_s``/stamps are the node's clock (sim time under ``use_sim_time``); the planner's time
 limit counts wall time.
@@ -146,6 +150,9 @@ class PlanningService:
         self._refused: dict[str, str] = {}  # body name -> why its latest marker was refused (until one is taken)
         self._source = SCENE_SOURCE_FILE
         self._busy = False
+        self._reserved = False  # the slot is taken by reserve() for the next handle(reserved=True)
+        self._cancel = False  # cancel() was called for the request in the slot
+        self._cancellable = False  # the slot's request came through reserve() (an action goal; /plan has no cancel)
         self._requests = 0
         self._worker: Worker | None = None
         self._closed = False
@@ -209,14 +216,58 @@ class PlanningService:
         ang = self.settings.angle_tolerance or scene_tol.angle
         return Tolerance(float(pos), float(ang))
 
-    def handle(self, request_id: int, start, goal, request_tolerance: float, now_s: float) -> PlanOutcome:
-        """Serve one decoded request (``start`` None = the target's current pose). Blocks while planning."""
+    @property
+    def busy(self) -> bool:
+        """A request holds the one planning slot (running, or reserved for the next one)."""
+        return self._busy
+
+    def reserve(self) -> bool:
+        """Take the planning slot for the next :meth:`handle` with ``reserved=True`` (False: busy)."""
         with self._lock:
             if self._busy:
+                return False
+            self._busy = self._reserved = self._cancellable = True
+            self._cancel = False
+            return True
+
+    def release(self) -> None:
+        """Give a reserved slot back unused (the request was refused before it reached :meth:`handle`)."""
+        with self._lock:
+            if self._reserved:
+                self._busy = self._reserved = self._cancel = self._cancellable = False
+
+    def cancel(self) -> bool:
+        """Stop the request in the slot: its search ends with the worker process, and :meth:`handle` answers
+        ``CANCELLED``. False when no request that came through :meth:`reserve` holds the slot."""
+        with self._lock:
+            if not (self._busy and self._cancellable):
+                return False
+            self._cancel = True
+            worker, self._worker = self._worker, None
+        if worker is not None:
+            worker.close()
+        return True
+
+    def _check_cancel(self) -> None:
+        if self._cancel:
+            raise PlanningError(PlanCode.CANCELLED, "cancelled by the caller: the search was stopped")
+
+    def handle(self, request_id: int, start, goal, request_tolerance: float, now_s: float,
+               planner: str | None = None, reserved: bool = False) -> PlanOutcome:
+        """Serve one decoded request (``start`` None = the target's current pose; ``planner`` None = the
+        settings'; ``reserved``: the slot was taken with :meth:`reserve`). Blocks while planning."""
+        with self._lock:
+            if self._busy and not (reserved and self._reserved):
                 return PlanOutcome(PlanCode.BUSY, "a plan is already being computed; this request is refused, "
                                    "call again when it has answered", request_id, goal)
-            self._busy = True
+            self._cancellable = reserved
+            self._busy, self._reserved = True, False
         try:
+            self._check_cancel()
+            planner = self.settings.planner if planner is None else planner
+            if planner not in PLANNERS:
+                raise PlanningError(PlanCode.INVALID_PLANNER, f"planner {planner!r} is not one of "
+                                                              f"{', '.join(PLANNERS)}")
             scene = self.planning_scene(now_s)
             start = scene.target.pose if start is None else start
             grown = grown_workspace(scene, start, self.settings.start_workspace_tolerance)
@@ -233,7 +284,7 @@ class PlanningService:
             options = PlannerOptions(time_limit=s.time_limit_s, max_nodes=s.max_nodes, switch_penalty=s.switch_penalty,
                                      switch_in_contact=s.switch_in_contact, seed=request_seed(s.seed, request_id),
                                      start_overlap_tolerance=s.start_overlap_tolerance)
-            result = self._submit(scene, s.planner, options, start, goal, tol)
+            result = self._submit(scene, planner, options, start, goal, tol)
             if result.plan is None:
                 if result.code is PlanCode.TIMEOUT:
                     why = f"no plan within the time limit of {s.time_limit_s} s"
@@ -253,7 +304,7 @@ class PlanningService:
             return PlanOutcome(PlanCode.BUSY, f"the planning worker is not available: {exc}", request_id, goal)
         finally:
             with self._lock:
-                self._busy = False
+                self._busy = self._cancel = self._cancellable = False
 
     def _submit(self, *args) -> PlanResult:
         for attempt in range(2):
@@ -262,9 +313,12 @@ class PlanningService:
             try:
                 if self._worker is None:
                     self._worker, _ = _warm_worker()
-                return self._worker.call(_run, *args)
+                worker = self._worker
+                self._check_cancel()
+                return worker.call(_run, *args)
             except WorkerDied:
-                self._worker = None  # the worker died (killed?): start a fresh one once
+                self._worker = None  # the worker died (killed? cancelled?): start a fresh one once
+                self._check_cancel()
                 if attempt:
                     raise
         raise AssertionError("unreachable")

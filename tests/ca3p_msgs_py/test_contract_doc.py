@@ -14,7 +14,8 @@ DOC = (Path(__file__).resolve().parents[2] / "docs" / "contract.md").read_text()
 
 
 def test_every_topic_and_service_is_documented_by_its_resolved_name():
-    services = [names.PLAN_SERVICE, names.SIM_RESET, names.CONTROLLER_STOP, names.CONTROLLER_PAUSE]
+    services = [names.PLAN_SERVICE, names.SIM_RESET, names.CONTROLLER_STOP, names.CONTROLLER_PAUSE,
+                names.COMPUTE_PATH_TO_POSE_ACTION]
     for name in [*TOPIC_QOS, *services]:
         assert f"`/{name.lstrip('/')}`" in DOC, name
 

@@ -13,7 +13,7 @@ from ca3p_msgs_py import names
 
 def test_every_topic_of_the_contract_has_a_profile():
     topics = {v for k, v in vars(names).items() if k.isupper() and isinstance(v, str)
-              and not k.endswith(("_FRAME", "_SERVICE")) and not k.startswith("NS_")
+              and not k.endswith(("_FRAME", "_SERVICE", "_ACTION")) and not k.startswith("NS_")
               and k not in ("PLAN_SERVICE", "SIM_RESET", "CONTROLLER_STOP", "CONTROLLER_PAUSE")}
     assert topics == set(qos.TOPIC_QOS)
     assert qos.qos_for("/" + names.PLAN_PATH) is qos.LATCHED_QOS

@@ -68,6 +68,22 @@ def parse_plan_request(req: GetPlan.Request, frame_id: str = WORLD_FRAME) -> Pla
     return PlanRequest(poses["start"], poses["goal"], tol)
 
 
+#: what a refused start that is the message default says (a caller who left ``start`` unset meant "from here")
+DEFAULT_START_HINT = ("; this start is PoseStamped's default (the origin, identity quaternion): to plan from the "
+                      "target's current pose send a start with an all-zero quaternion (orientation.w = 0)")
+
+
+def is_default_pose(msg) -> bool:
+    """Whether a ``PoseStamped``'s pose is the message default: the origin with the identity quaternion."""
+    p, q = msg.pose.position, msg.pose.orientation
+    return (p.x, p.y, p.z, q.x, q.y, q.z, q.w) == (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+
+
+def default_start_hint(code: PlanCode, start) -> str:
+    """:data:`DEFAULT_START_HINT` when a request refused with ``invalid_start`` had the default start, else ``""``."""
+    return DEFAULT_START_HINT if PlanCode(code) is PlanCode.INVALID_START and is_default_pose(start) else ""
+
+
 def twist_command(velocity, stamp_ns: int, frame_id: str = WORLD_FRAME) -> TwistStamped:
     """The pusher command: rod tip velocity ``(vx, vy)`` or ``(vx, vy, vz)`` in m/s, ``world`` frame."""
     v = [float(c) for c in velocity] + [0.0] * (3 - len(velocity))
