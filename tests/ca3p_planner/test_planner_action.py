@@ -43,7 +43,8 @@ class ActionProbe:
         self.client = ActionClient(self.node, ComputePathToPose, names.COMPUTE_PATH_TO_POSE_ACTION)
         self.plan_client = self.node.create_client(GetPlan, names.PLAN_SERVICE)
         self.statuses: list[tuple[str, dict]] = []
-        self.node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, self._on_diag, qos_for(names.DIAGNOSTICS))
+        self.diag_sub = self.node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, self._on_diag,
+                                                      qos_for(names.DIAGNOSTICS))
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self.executor.spin, daemon=True)
@@ -112,6 +113,7 @@ def planner(processes):
         "-p", f"scene_file:={SCENE}", "-p", "seed:=1", "-p", "time_limit:=30.0"])
     assert processes.wait_for_log(proc, READY_LOG, 60.0), processes.logs()
     probe = ActionProbe()
+    wait_until(lambda: probe.diag_sub.get_publisher_count() >= 1, 20.0, "the planner's /diagnostics publisher")
     yield probe, proc
     probe.close()
 

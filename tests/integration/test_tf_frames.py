@@ -138,9 +138,17 @@ def test_sim_publishes_the_robot_base_and_ground_truth_and_the_controller_the_ro
         "-p", f"scene_topic:={names.SCENE_GROUND_TRUTH}"])
     assert processes.wait_for_log(controller, READY_LOG, 60.0), processes.logs()
     body_frames = {names.ground_truth_frame(b.name) for b in scene.bodies}
-    wait_until(lambda: probe.frames() >= body_frames | {names.SIM_ROD_TIP_FRAME, names.ROD_TIP_FRAME}
-               and probe.frames(static=True) and len(probe.rod) >= 5, 60.0, "the sim's and controller's frames",
-               processes.logs)
+
+    def matched(frames: set[str], reference: dict) -> int:  # transforms of these frames with a reference stamp
+        with probe.lock:
+            stamps = set(reference)
+        return sum(t.child_frame_id in frames and time_to_ns(t.header.stamp) in stamps for t in probe.transforms())
+
+    # each publisher and subscription is discovered on its own time: wait for enough of each frame to compare
+    wait_until(lambda: probe.frames(static=True) and matched(body_frames, probe.truth) >= 3 * len(body_frames)
+               and matched({names.SIM_ROD_TIP_FRAME}, probe.rod) >= 5
+               and matched({names.ROD_TIP_FRAME}, probe.rod) >= 5, 60.0,
+               "the sim's and controller's frames", processes.logs)
     assert sim.poll() is None and controller.poll() is None
 
     assert probe.publishers(names.TF) == {"ca3p_sim": TF_MESSAGE_HASH, "ca3p_controller": TF_MESSAGE_HASH}
@@ -193,7 +201,18 @@ def test_perception_publishes_the_camera_frame_and_each_measured_body(processes,
     per = processes.start("ca3p-perception-node", name="perception", ros_args=[
         "-p", f"scene_file:={scene_name}", "-p", f"world_frame_source:={source}", "-p", "use_sim_time:=true"])
     bodies = {b.name for b in scene.bodies}
-    wait_until(lambda: probe.frames() >= bodies and probe.camera_pose and len(probe.state) >= 5
+
+    def measured_stamps() -> dict:  # (body, stamp) -> pose, from scene/state
+        with probe.lock:
+            states = list(probe.state)
+        return {(name, m.stamp_ns): m.pose for st in states for name, m in markers_to_scene(st, scene).bodies.items()}
+
+    def n_matched() -> int:  # perceived transforms with a scene state of the same body and stamp
+        known = measured_stamps()
+        return sum((t.child_frame_id, time_to_ns(t.header.stamp)) in known for t in probe.transforms())
+
+    # /tf and scene/state are discovered each on its own time: wait for enough of both together
+    wait_until(lambda: probe.frames() >= bodies and probe.camera_pose and probe.truth and n_matched() >= 3 * len(bodies)
                and names.CAMERA_OPTICAL_FRAME in probe.frames(static=True), 90.0, "perception's frames",
                processes.logs)
     assert sim.poll() is None and per.poll() is None
@@ -215,11 +234,8 @@ def test_perception_publishes_the_camera_frame_and_each_measured_body(processes,
     assert angle <= tol_rad, angle
 
     with probe.lock:
-        states, truth = list(probe.state), dict(probe.truth)
-    measured = {}  # (body, stamp) -> pose, from scene/state
-    for st in states:
-        for name, m in markers_to_scene(st, scene).bodies.items():
-            measured[(name, m.stamp_ns)] = m.pose
+        truth = dict(probe.truth)
+    measured = measured_stamps()
     truth_now = truth[max(truth)]  # the bodies stay where they are: nothing pushes them
     perceived = [t for t in probe.transforms() if not t.child_frame_id.startswith("sim/")]
     matched = 0
