@@ -156,7 +156,10 @@ def test_sigkill_leaves_a_readable_file(tmp_path):
         pub = group.start(PUBLISHER + ["--count", "60", "--linger", "0", "--wait-for", "/camera/image_raw",
                                        "/diagnostics"], name="publisher")
         assert group.wait_for_log(pub, "publishing", timeout=60), group.logs()
-        time.sleep(2.5)
+        deadline = time.monotonic() + 60.0  # under load the recorder codes images slowly: wait for chunks on disk
+        while time.monotonic() < deadline and sum(1 for _ in Recording(path).iter_messages()) < 4:
+            time.sleep(0.3)
+        time.sleep(0.5)
         os.killpg(rec.pid, signal.SIGKILL)
         rec.wait(10)
         assert rec.returncode == -signal.SIGKILL
