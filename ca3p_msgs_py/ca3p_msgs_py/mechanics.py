@@ -175,6 +175,13 @@ class PushedBody:
         return self.scale * np.diag([1.0, 1.0, 1.0 / self.c**2])
 
     @property
+    def kernel_body(self) -> tuple:
+        """The body as the kernels of :mod:`ca3p_msgs_py.mechanics_kernels` take it: face midpoints and unit tangents
+        ``(F, 2)`` (centroid frame, m), the centroid ``cx, cy`` (scene body frame, m), the limit-surface scale and
+        ``1 / c^2`` (1/m^2)."""
+        return self._kernel_body
+
+    @property
     def n_faces(self) -> int:
         return len(self.vertices)
 

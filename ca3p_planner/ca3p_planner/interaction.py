@@ -17,6 +17,7 @@ scene's obstacle order (fixed obstacles included; they never move).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -107,21 +108,30 @@ class InteractionModel:
         tolerances = {"touch_gap": TOUCH_GAP, "fixed": FIXED_TOLERANCE, "rod": ROD_TOLERANCE,
                       "overlap": OVERLAP_TOLERANCE, "lcp": LCP_TOLERANCE}
         self._tolerances = tuple(float(tolerances[name]) for name in kis.TOLERANCE_NAMES)
+        self._m, self._n_faces = m, t.n_faces
+        self._face_ids = [np.array([f], np.int64) for f in range(t.n_faces)]  # rollout_batch's faces, per face
 
     def initial_obstacle_poses(self) -> np.ndarray:
         """Scene obstacle poses (M, 3)."""
         return np.array([o.pose for o in self.scene.obstacles], float).reshape(-1, 3)
 
     def _check_inputs(self, target_pose, obstacle_poses, face=None):
-        """``(target_pose (3,), obstacle_poses (M, 3))`` as the kernels take them, after checking them."""
+        """``(target_pose (3,), obstacle_poses (M, 3))`` as the kernels take them, after checking them (one
+        finiteness test over both: the search calls this for every step)."""
         tp = _c(target_pose)
-        op = _c(np.asarray(obstacle_poses, float).reshape(-1, 3) if len(self.obstacles) else np.zeros((0, 3)))
-        if tp.shape != (3,) or not np.all(np.isfinite(tp)):
+        op = _c(obstacle_poses) if self._m else _NO_POSES
+        if tp.shape != (3,):
             raise ValueError(f"target_pose must be 3 finite numbers (x, y, theta), got {target_pose!r}")
-        if op.shape != (len(self.obstacles), 3) or not np.all(np.isfinite(op)):
-            raise ValueError(f"obstacle_poses must be ({len(self.obstacles)}, 3) finite numbers")
-        if face is not None and not (0 <= int(face) < self.target.n_faces):
-            raise ValueError(f"face must be in 0..{self.target.n_faces - 1}, got {face!r}")
+        if op.size != 3 * self._m:
+            raise ValueError(f"obstacle_poses must be ({self._m}, 3) finite numbers")
+        op = op.reshape(self._m, 3)
+        if not math.isfinite(tp.sum() + op.sum()):
+            if not np.isfinite(tp).all():
+                raise ValueError(f"target_pose must be 3 finite numbers (x, y, theta), got {target_pose!r}")
+            if not np.isfinite(op).all():
+                raise ValueError(f"obstacle_poses must be ({self._m}, 3) finite numbers")
+        if face is not None and not (0 <= face < self._n_faces):
+            raise ValueError(f"face must be in 0..{self._n_faces - 1}, got {face!r}")
         return tp, op
 
     # -- public predicates -----------------------------------------------------------------------
@@ -162,17 +172,22 @@ class InteractionModel:
         :meth:`PushedBody.rollout`. The free motion is rolled out here, the rest is one
         :func:`~ca3p_planner.kernels.interaction_step.step` call.
         """
-        tp, op = self._check_inputs(target_pose, obstacle_poses, face)
         face, s, f_n, f_t, slide_rate, dt = int(face), float(s), float(f_n), float(f_t), float(slide_rate), float(dt)
-        path, offsets = self.target.rollout_path(tp, face, s, f_n, f_t, slide_rate, dt)
+        tp, op = self._check_inputs(target_pose, obstacle_poses, face)
+        path, offsets = self.target.rollout_batch(tp.reshape(1, 3), self._face_ids[face],
+                                                  np.array([[s, f_n, f_t, slide_rate]]), dt)
         (reason, target, new_s, new_op, moved, n_contacts, touched, residual, method, force, has_force,
-         *contacts) = kis.step(tp, op, _c(path), _c(offsets), face, s, f_n, f_t, slide_rate, dt, self.two_way,
+         *contacts) = kis.step(tp, op, path[:, 0], offsets[:, 0], face, s, f_n, f_t, slide_rate, dt, self.two_way,
                                self._tverts, self._tcentroid, self._tradius, self._faces, self._tA, self._scale,
                                self._c2, self._verts, self._centroids, self._radii, self._fixed, self._obs_A,
                                self._limits, self.mu_ps, self.mu_so, float(ROD_RADIUS), self._tolerances)
         return StepOutcome(reason == kic.REASON_OK, kic.REASONS[reason], target, new_s, new_op, moved, n_contacts,
                            touched, residual, METHODS[method] if method >= 0 else None,
                            tuple(contacts) if len(contacts[0]) else (), force if has_force else None)
+
+
+#: The obstacle poses of a scene without obstacles.
+_NO_POSES = np.zeros((0, 3))
 
 
 def _c(x) -> np.ndarray:

@@ -22,7 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 from ca3p_msgs_py.arrays import flat_batch, kernel_array
-from ca3p_msgs_py.mechanics import F_MAX, SLIDE_RATE_MAX, STEP_TIME, SUBSTEPS, PushedBody
+from ca3p_msgs_py.mechanics import F_MAX, ROD_RADIUS, SLIDE_RATE_MAX, STEP_TIME, SUBSTEPS, PushedBody
 
 from .kernels import reachable as kernels
 from .problem import METRIC_WEIGHTS
@@ -88,6 +88,9 @@ class ReachableSets:
         self._sliding = self.sample_slide != 0
         self._faces = np.arange(self.n_faces)
         self._limit = np.array([body.offset_limit(f) for f in range(self.n_faces)])
+        self._body = body.kernel_body
+        self._fine = (FINE_RATIOS.copy(), np.zeros_like(FINE_RATIOS), np.zeros(len(FINE_RATIOS), np.int64))
+        self._one_face = np.zeros(1, np.int64)
 
     # -- per node --------------------------------------------------------------------------------
     def start_offsets(self, face: int, s: float) -> np.ndarray:
@@ -104,21 +107,26 @@ class ReachableSets:
         return np.where(sign > 0, up, np.where(sign < 0, -down, 0.0))
 
     def end_poses(self, pose, faces, s0, ratios, slides, scale=1.0):
-        """End poses of one step from ``pose``: arrays broadcast over faces x samples."""
-        f_n = F_MAX * np.asarray(scale, float)
-        f_t = self.mu * np.asarray(ratios, float) * f_n
-        rate = self.slide_rates(faces, s0, np.asarray(slides, float))
-        end, _ = self.body.rollout(np.asarray(pose, float), faces, s0, f_n, f_t, rate, self.tau, SUBSTEPS)
-        return end, f_n, f_t, rate
+        """End poses of one step from ``pose``: ``faces``, ``s0``, ``ratios``, ``slides`` broadcast to one shape
+        ``S``; returns the end poses ``S + (3,)`` and ``f_n`` (scalar), ``f_t``, ``rate`` (``S``). One kernel call
+        (:func:`ca3p_planner.kernels.reachable.end_poses`)."""
+        shape = np.broadcast_shapes(np.shape(faces), np.shape(s0), np.shape(ratios), np.shape(slides))
+        end, inputs = self._end_poses(kernel_array(pose), flat_batch(faces, shape, dtype=np.int64),
+                                      flat_batch(s0, shape), flat_batch(ratios, shape), flat_batch(slides, shape),
+                                      scale)
+        return (end.reshape(shape + (3,)), F_MAX * float(scale), inputs[:, 2].reshape(shape),
+                inputs[:, 3].reshape(shape))
+
+    def _end_poses(self, pose, faces, s0, ratios, slides, scale: float) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`end_poses` of flat kernel arrays ``(N,)``: the end poses ``(N, 3)`` and inputs ``(N, 4)``."""
+        return kernels.end_poses(pose, faces, s0, ratios, slides, float(scale), self.mu, self._limit, self.tau, F_MAX,
+                                 SLIDE_RATE_MAX, *self._body, SUBSTEPS)
 
     def vertices(self, pose, face: int, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The node's reachable-set vertices: pose changes ``(F, K, 3)`` (angle wrapped), end poses
-        ``(F, K, 3)`` and the rod axis at the end of each step ``(F, K, 2)`` (world, m)."""
-        faces = self._faces[:, None]
-        s0 = self.start_offsets(face, s)[:, None] * np.ones(self.n_samples)
-        end, _, _, rate = self.end_poses(pose, faces, s0, self.sample_ratio[None, :], self.sample_slide[None, :])
-        rod = self.body.rod_position(end, faces, s0 + rate * self.tau)
-        return wrapped_diff(end, np.asarray(pose, float)), end, rod
+        ``(F, K, 3)`` and the rod axis at the end of each step ``(F, K, 2)`` (world, m). One kernel call."""
+        return kernels.vertices(kernel_array(pose), int(face), float(s), self.sample_ratio, self.sample_slide, self.mu,
+                                self._limit, self.tau, F_MAX, SLIDE_RATE_MAX, *self._body, SUBSTEPS, ROD_RADIUS)
 
     # -- queries ---------------------------------------------------------------------------------
     def ray_norms(self, reach) -> np.ndarray:
@@ -153,13 +161,16 @@ class ReachableSets:
         """
         pose = kernel_array(pose)
         if self.sample_slide[sample] != 0:
-            ratios = np.array([self.sample_ratio[sample]])
-            slides = np.array([self.sample_slide[sample]])
+            ratios, slides, faces = self.sample_ratio[sample: sample + 1], self.sample_slide[sample: sample + 1], \
+                self._one_face
         else:
-            ratios, slides = FINE_RATIOS, np.zeros_like(FINE_RATIOS)
-        end, _, _, _ = self.end_poses(pose, face, s0, ratios, slides)
+            ratios, slides, faces = self._fine
+        faces = faces + face
+        s0 = np.full(len(faces), float(s0))
+        end, _ = self._end_poses(pose, faces, s0, ratios, slides, 1.0)
         q = kernel_array(q)
-        j, a = kernels.best_scale(q, pose, kernel_array(end.reshape(-1, 3)), self.w2, MIN_STEP_ALPHA)
-        end, f_n, f_t, rate = self.end_poses(pose, face, s0, ratios[j], slides[j], scale=a)
-        push = Push(face, float(s0), float(f_n), float(f_t), float(rate))
+        j, a = kernels.best_scale(q, pose, end, self.w2, MIN_STEP_ALPHA)
+        end, inputs = self._end_poses(pose, faces[j: j + 1], s0[j: j + 1], ratios[j: j + 1], slides[j: j + 1], a)
+        end = end[0]
+        push = Push(face, float(s0[0]), F_MAX * float(a), float(inputs[0, 2]), float(inputs[0, 3]))
         return push, end, float(kernels.residual(q, kernel_array(end), self.w2))

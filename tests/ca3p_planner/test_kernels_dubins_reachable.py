@@ -143,6 +143,24 @@ def test_refine_matches_numpy(reach):
     assert d2 == pytest.approx(reachable_numpy.refine(reach, pose, pose, 0, 0.0, 3, FINE_RATIOS)[2], abs=TOL)
 
 
+def test_vertices_and_end_poses_match_numpy(reach):
+    rng = np.random.default_rng(36)
+    limit = reach.body.offset_limit(0)
+    for _ in range(40):
+        pose = rng.uniform([-0.5, -0.5, -4.0], [0.5, 0.5, 4.0])
+        face = int(rng.integers(reach.n_faces))
+        s = float(rng.choice([0.0, limit, -limit, rng.uniform(-limit, limit)]))  # midpoint, corners, anywhere
+        for got, want in zip(reach.vertices(pose, face, s), reachable_numpy.vertices(reach, pose, face, s)):
+            np.testing.assert_allclose(got, want, rtol=0, atol=TOL)
+        faces = rng.integers(reach.n_faces, size=(2, 5))
+        s0, ratios = rng.uniform(-limit, limit, (2, 5)), rng.uniform(-1.0, 1.0, 5)
+        slides, scale = rng.choice([-1.0, 0.0, 1.0], 5), float(rng.uniform(0.5, 1.0))
+        got = reach.end_poses(pose, faces, s0, ratios, slides, scale)
+        want = reachable_numpy.end_poses(reach, pose, faces, s0, ratios, slides, scale)
+        for g, w in zip(got, want):
+            np.testing.assert_allclose(g, np.broadcast_to(w, np.shape(g)), rtol=0, atol=TOL)
+
+
 def test_steer_samples_match_numpy_path_by_path():
     scene = load_scene("paper_scene0")
     steer = FlatSteer(PushedBody.target_of(scene))

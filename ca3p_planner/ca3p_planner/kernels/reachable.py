@@ -1,8 +1,13 @@
-"""Compiled kernels of the pushing reachable sets (:mod:`ca3p_planner.reachable`): the nearest query over the
-tree's arrays, and the choice of a refined push.
+"""Compiled kernels of the pushing reachable sets (:mod:`ca3p_planner.reachable`): the end poses of one step's
+inputs and a node's reachable-set vertices, the nearest query over the tree's arrays, and the choice of a refined
+push.
 
 Poses ``(x, y, theta)`` are the target's scene body-frame poses in ``world`` (m, m, rad); a ray is a node's pose
-change over one full-force step ``(dx, dy, dtheta)`` (m, m, rad, the angle wrapped to [-pi, pi)). Distances are
+change over one full-force step ``(dx, dy, dtheta)`` (m, m, rad, the angle wrapped to [-pi, pi)). A step's input
+is a face, its contact offset ``s0`` (m) at the start, the normalised forces ``(f_n, f_t)`` (m/s) and the slide
+rate (m/s); the pushed body is given to the model's kernels (:mod:`ca3p_msgs_py.mechanics_kernels`) as
+:class:`~ca3p_msgs_py.mechanics.PushedBody` holds it (``body``: face midpoints and tangents ``(F, 2)``, centroid
+``cx, cy`` in the scene body frame, limit-surface scale and ``1 / c^2``). Distances are
 weighted Euclidean with the squared weights ``w2 (3,)`` of :data:`ca3p_planner.problem.METRIC_WEIGHTS`.
 
 The kernels give the floats of the numpy code they replaced (tests/ca3p_planner/reference/reachable_numpy.py):
@@ -15,6 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from ca3p_msgs_py.mechanics_kernels import euler_rollout, rod_positions
 from numba import njit, types
 from numba.extending import intrinsic
 
@@ -123,7 +129,61 @@ def residual(q, end, w2):
     return _dot3(r0, r1, r2, w2[0] * r0, w2[1] * r1, w2[2] * r2)
 
 
-KERNELS = (project, best_scale, residual)
+@njit(cache=True)
+def end_poses(pose, faces, s0, ratios, slides, scale, mu, limits, tau, f_max, rate_max, mid, tan, cx, cy, b_scale,
+              inv_c2, substeps):
+    """End poses of ``N`` one-step inputs from the scene body-frame ``pose (3,)``: on ``faces (N,)`` from the
+    offsets ``s0 (N,)`` (m), with ``f_n = f_max scale`` and ``f_t = mu ratios f_n`` (m/s) and the largest slide
+    rate (m/s, at most ``rate_max``) of sign ``slides (N,)`` that keeps the contact within ``limits[face] - 1e-6``
+    (m) over ``tau`` (s). ``mid``, ``tan``, ``cx``, ``cy``, ``b_scale``, ``inv_c2`` the body, ``substeps`` Euler
+    sub-steps. Returns the end poses ``(N, 3)`` and the inputs ``(N, 4)``, rows ``(s0, f_n, f_t, rate)``."""
+    n = faces.shape[0]
+    inputs = np.empty((n, 4))
+    starts = np.empty((n, 3))
+    f_n = f_max * scale
+    for i in range(n):
+        lim = limits[faces[i]] - 1e-6
+        rate = 0.0
+        if slides[i] > 0:
+            rate = min(max((lim - s0[i]) / tau, 0.0), rate_max)
+        elif slides[i] < 0:
+            rate = -min(max((lim + s0[i]) / tau, 0.0), rate_max)
+        inputs[i, 0], inputs[i, 1], inputs[i, 2], inputs[i, 3] = s0[i], f_n, mu * ratios[i] * f_n, rate
+        starts[i, 0], starts[i, 1], starts[i, 2] = pose[0], pose[1], pose[2]
+    path, _ = euler_rollout(starts, faces, inputs, mid, tan, cx, cy, b_scale, inv_c2, tau, substeps)
+    return path[substeps].copy(), inputs
+
+
+@njit(cache=True)
+def vertices(pose, face, s, ratios, slides, mu, limits, tau, f_max, rate_max, mid, tan, cx, cy, b_scale, inv_c2,
+             substeps, rod_radius):
+    """A node's reachable-set vertices: from ``pose (3,)`` every face ``f`` of the body and every sample ``k`` of
+    ``ratios``, ``slides (K,)`` at full force (:func:`end_poses`), the contact starting at ``s`` (m) on the
+    node's ``face`` and at the midpoint elsewhere. Returns the pose changes ``(F, K, 3)`` (angle wrapped), the end
+    poses ``(F, K, 3)`` and the rod axis ``rod_radius`` (m) behind the contact at the end of each step
+    ``(F, K, 2)`` (world, m)."""
+    n_f, k_n = mid.shape[0], ratios.shape[0]
+    faces = np.empty(n_f * k_n, np.int64)
+    s0, r, sl = np.zeros(n_f * k_n), np.empty(n_f * k_n), np.empty(n_f * k_n)
+    for f in range(n_f):
+        for k in range(k_n):
+            i = f * k_n + k
+            faces[i], r[i], sl[i] = f, ratios[k], slides[k]
+            if f == face:
+                s0[i] = s
+    end, inputs = end_poses(pose, faces, s0, r, sl, 1.0, mu, limits, tau, f_max, rate_max, mid, tan, cx, cy,
+                            b_scale, inv_c2, substeps)
+    offsets = np.empty(n_f * k_n)
+    reach = np.empty((n_f * k_n, 3))
+    for i in range(n_f * k_n):
+        offsets[i] = s0[i] + inputs[i, 3] * tau
+        reach[i, 0], reach[i, 1] = end[i, 0] - pose[0], end[i, 1] - pose[1]
+        reach[i, 2] = _wrap(end[i, 2] - pose[2])
+    rod = rod_positions(end, faces, offsets, mid, tan, cx, cy, rod_radius)
+    return reach.reshape((n_f, k_n, 3)), end.reshape((n_f, k_n, 3)), rod.reshape((n_f, k_n, 2))
+
+
+KERNELS = (project, best_scale, residual, end_poses, vertices)
 
 
 def warm_up() -> None:
@@ -134,3 +194,7 @@ def warm_up() -> None:
             np.zeros(1, dtype=np.int64), True, 0.01, 1e-6, np.array([False, True]), w2)
     best_scale(pose, pose, np.ones((2, 3)), w2, 0.5)
     residual(pose, pose, w2)
+    mid, tan, limits, one = np.zeros((1, 2)), np.array([[1.0, 0.0]]), np.ones(1), np.ones(1)
+    face = np.zeros(1, dtype=np.int64)
+    end_poses(pose, face, one, one, one, 1.0, 0.5, limits, 0.05, 0.3, 0.15, mid, tan, 0.0, 0.0, 1.0, 1.0, 5)
+    vertices(pose, 0, 0.0, one, one, 0.5, limits, 0.05, 0.3, 0.15, mid, tan, 0.0, 0.0, 1.0, 1.0, 5, 0.0075)
