@@ -14,7 +14,7 @@ from ca3p_msgs_py.mechanics import ROD_RADIUS, PushedBody
 from ca3p_msgs_py.scene import FIXED, Scene
 from ca3p_msgs_py.tolerances import BODY_OVERLAP, FIXED_OVERLAP, ROD_OVERLAP
 
-from .collision import circle_pairs_near, disc_polygon_distance, pad_polygons, sat_depth, transform_many
+from .collision import pad_polygons, transform_many
 from .kernels import pathcheck as kernels
 
 #: Intermediate configurations checked per step (as the validator does).
@@ -45,11 +45,13 @@ class PathChecker:
         m = len(obstacles)
         iu = np.triu_indices(m, 1)
         keep = ~(self.is_fixed[iu[0]] & self.is_fixed[iu[1]])
-        self.pairs = (iu[0][keep], iu[1][keep])
+        self.pairs = (np.ascontiguousarray(iu[0][keep], np.int64), np.ascontiguousarray(iu[1][keep], np.int64))
         # bounding radii about the body frame origins (m), for a broad phase
         self.target_radius = float(np.max(np.hypot(*self.target_vertices.T)))
         self.radii = np.array([np.max(np.hypot(*np.asarray(b.shape.vertices, float).T)) for b in obstacles])
         self.fixed_radii = self.radii[self.is_fixed]
+        mid, tan, cx, cy, _, _ = body.kernel_body
+        self._rod_body = (mid, tan, cx, cy)  # rod_positions' body
 
     def sweep_ok(self, pose0, pose1, obstacles0, obstacles1, face: int, s0: float, s1: float,
                  samples: int = SWEEP_SAMPLES) -> bool:
@@ -57,38 +59,13 @@ class PathChecker:
         angles along the shorter arc, the contact offset from ``s0`` to ``s1``), keeps the target and the
         rod in the workspace, the rod out of every obstacle (ROD_TOLERANCE), every body out of the fixed ones
         (FIXED_TOLERANCE) and every pair of bodies that may move within OVERLAP_TOLERANCE (the pairs the step
-        moves: two still bodies keep the overlap they had at the start)."""
-        p0 = kernel_array(pose0)
-        o0 = kernel_array(obstacles0).reshape(-1, 3)
-        poses, obs, offsets, moved, d = kernels.sweep_samples(p0, kernel_array(pose1), o0,
-                                                             kernel_array(obstacles1).reshape(-1, 3), float(s0),
-                                                             float(s1), int(samples))
-        rods = self.body.rod_position(poses, face, offsets)
-        poly, inside = self._in_workspace(poses, rods, 0.0)  # (S, K, 2), (S,)
-        if not inside.all():
-            return False
-        if not len(self.vertices):
-            return True
-        reach = self.target_radius + 2.5 * ROD_RADIUS + float(np.hypot(d[0], d[1])) + BROAD_PHASE_MARGIN
-        far = np.hypot(*(o0[:, :2] - p0[:2]).T) > reach + self.radii
-        if not moved.any() and far.all():
-            return True  # broad phase: nothing within reach of the target and the rod
-        opoly = transform_many(self.vertices, obs)  # (S, M, K, 2)
-        near = ~far | moved  # a still obstacle out of reach cannot meet the target or the rod
-        depth = sat_depth(poly[:, None], opoly[:, near])  # (S, m)
-        fixed = self.is_fixed[near]
-        if np.any(depth[:, fixed] > FIXED_TOLERANCE) or np.any(depth[:, ~fixed] > OVERLAP_TOLERANCE):
-            return False
-        if np.any(disc_polygon_distance(rods[:, None, :], ROD_RADIUS, opoly[:, near]) < -ROD_TOLERANCE):
-            return False
-        i, j = self.pairs
-        pair_moves = moved[i] | moved[j]  # two still obstacles keep the overlap they had at the start
-        if pair_moves.any():
-            i, j = i[pair_moves], j[pair_moves]
-            limit = np.where(self.is_fixed[i] | self.is_fixed[j], FIXED_TOLERANCE, OVERLAP_TOLERANCE)
-            if np.any(sat_depth(opoly[:, i], opoly[:, j]) > limit):
-                return False
-        return True
+        moves: two still bodies keep the overlap they had at the start). One kernel call
+        (:func:`ca3p_planner.kernels.pathcheck.sweep_clear`)."""
+        return bool(kernels.sweep_clear(
+            kernel_array(pose0), kernel_array(pose1), kernel_array(obstacles0).reshape(-1, 3),
+            kernel_array(obstacles1).reshape(-1, 3), int(face), float(s0), float(s1), int(samples),
+            self.target_vertices, self.vertices, self.is_fixed, self.radii, *self.pairs, *self._bounds, ROD_RADIUS,
+            self.target_radius, BROAD_PHASE_MARGIN, FIXED_TOLERANCE, OVERLAP_TOLERANCE, ROD_TOLERANCE, *self._rod_body))
 
     def valid_mask(self, poses, rods, fixed: bool = True) -> np.ndarray:
         """Per pose ``(..., 3)`` with rod axis ``rods (..., 2)``: footprint and rod in the workspace and
@@ -137,11 +114,5 @@ class PathChecker:
         distance at least ``min_rod_gap`` (m; more than it with ``strict_rod``). Only pairs whose bounding
         circles (about the body-frame origins) come close are tested exactly. Boolean ``(N,)``."""
         reach = self.target_radius + 2.0 * ROD_RADIUS + max(0.0, -max_depth, min_rod_gap) + 1e-6
-        i, j = circle_pairs_near(poses, reach, obstacle_poses, radii)
-        ok = np.ones(len(poses), bool)
-        if len(i):
-            rod_gap = disc_polygon_distance(rods[i], ROD_RADIUS, obstacles[j])
-            bad = (sat_depth(poly[i], obstacles[j]) > max_depth) | (rod_gap <= min_rod_gap if strict_rod
-                                                                   else rod_gap < min_rod_gap)
-            ok[i[bad]] = False
-        return ok
+        return kernels.clear_of(poses, poly, rods, obstacles, kernel_array(obstacle_poses), radii, reach, ROD_RADIUS,
+                                float(max_depth), float(min_rod_gap), bool(strict_rod))

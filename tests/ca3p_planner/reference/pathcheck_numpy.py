@@ -1,12 +1,12 @@
 """The numpy path checks that :mod:`ca3p_planner.kernels.pathcheck` replaced, kept as the tests' reference: the
-methods ``sweep_ok``, ``valid_mask`` and ``clear_mask`` of :class:`ca3p_planner.pathcheck.PathChecker` as they
-were, plain functions of a checker (``self``). Units and frames as in :mod:`ca3p_planner.pathcheck`."""
+methods ``sweep_ok``, ``valid_mask``, ``clear_mask`` and ``_clear_of`` of :class:`ca3p_planner.pathcheck.PathChecker`
+as they were, plain functions of a checker (``self``). Units and frames as in :mod:`ca3p_planner.pathcheck`."""
 
 from __future__ import annotations
 
 import numpy as np
 from ca3p_msgs_py.mechanics import ROD_RADIUS
-from ca3p_planner.collision import disc_polygon_distance, sat_depth, transform_many
+from ca3p_planner.collision import circle_pairs_near, disc_polygon_distance, sat_depth, transform_many
 from ca3p_planner.pathcheck import (
     BROAD_PHASE_MARGIN,
     FIXED_TOLERANCE,
@@ -73,7 +73,7 @@ def valid_mask(self, poses, rods, fixed: bool = True) -> np.ndarray:
     ok &= ((rods[:, 0] >= self.x[0] + ROD_RADIUS) & (rods[:, 0] <= self.x[1] - ROD_RADIUS)
            & (rods[:, 1] >= self.y[0] + ROD_RADIUS) & (rods[:, 1] <= self.y[1] - ROD_RADIUS))
     if fixed and len(self.fixed):
-        ok &= self._clear_of(poses, poly, rods, self.fixed, self.fixed_poses, self.fixed_radii,
+        ok &= _clear_of(self, poses, poly, rods, self.fixed, self.fixed_poses, self.fixed_radii,
                              max_depth=FIXED_TOLERANCE, min_rod_gap=-ROD_TOLERANCE)
     return ok.reshape(shape)
 
@@ -93,7 +93,22 @@ def clear_mask(self, poses, face, obstacle_poses=None, gap: float = 0.0) -> np.n
         centres, radii = np.asarray(obstacle_poses, float).reshape(-1, 3), self.radii
         obstacles = transform_many(self.vertices, centres)
     if len(obstacles):
-        ok &= self._clear_of(poses, poly, rod, obstacles, centres, radii, max_depth=-gap, min_rod_gap=0.0,
+        ok &= _clear_of(self, poses, poly, rod, obstacles, centres, radii, max_depth=-gap, min_rod_gap=0.0,
                              strict_rod=True)
     return ok
 
+
+def _clear_of(self, poses, poly, rods, obstacles, obstacle_poses, radii, max_depth: float, min_rod_gap: float,
+              strict_rod: bool = False) -> np.ndarray:
+    """Per target pose ``(N, 3)`` (footprint ``poly (N, K, 2)``, rod axis ``rods (N, 2)``): the SAT depth
+    against every obstacle polygon ``(M, K2, 2)`` is at most ``max_depth`` (m) and the rod disc's signed
+    distance at least ``min_rod_gap`` (m; more than it with ``strict_rod``), on the pairs the circles keep."""
+    reach = self.target_radius + 2.0 * ROD_RADIUS + max(0.0, -max_depth, min_rod_gap) + 1e-6
+    i, j = circle_pairs_near(poses, reach, obstacle_poses, radii)
+    ok = np.ones(len(poses), bool)
+    if len(i):
+        rod_gap = disc_polygon_distance(rods[i], ROD_RADIUS, obstacles[j])
+        bad = (sat_depth(poly[i], obstacles[j]) > max_depth) | (rod_gap <= min_rod_gap if strict_rod
+                                                               else rod_gap < min_rod_gap)
+        ok[i[bad]] = False
+    return ok
