@@ -16,10 +16,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from ca3p_msgs_py.arrays import stack_last
+from ca3p_msgs_py.arrays import flat_batch
 from ca3p_msgs_py.mechanics import F_MAX, STEP_TIME, PushedBody
 
 from . import dubins
+from .kernels import steer as kernels
 from .reachable import Push
 
 #: Fraction of the friction cone used by the steering's turns.
@@ -42,27 +43,24 @@ class FlatSteer:
         self.rho = c2 / (mu * self.r)
         self.normal = np.array([body.faces[i].normal_in for i in range(n_faces)])
         self.heading = np.arctan2(self.normal[:, 1], self.normal[:, 0])
+        self._kernel_args = (*(float(v) for v in body.centroid), self.ahead, np.ascontiguousarray(self.normal),
+                             self.heading)  # the flat-output kernels' body and faces
         self.left_sign = np.array([math.copysign(1.0, float(body.twist(i, 0.0, 0.0, 1.0)[2])) for i in range(n_faces)])
 
     def flat_pose(self, pose, face) -> np.ndarray:
-        """Flat-output pose ``(x, y, heading)`` in world for face ``face`` (broadcasts over poses)."""
-        c = self.body.centroid_pose(pose)
-        th = c[..., 2]
-        off = self.ahead[face][..., None] * self.normal[face]
-        cs, sn = np.cos(th), np.sin(th)
-        x = c[..., 0] + cs * off[..., 0] - sn * off[..., 1]
-        y = c[..., 1] + sn * off[..., 0] + cs * off[..., 1]
-        return stack_last(x, y, th + self.heading[face])
+        """Flat-output pose ``(x, y, heading)`` in world for face ``face`` (broadcasts over poses and faces; one
+        kernel call, :func:`ca3p_planner.kernels.steer.flat_poses`)."""
+        shape = np.broadcast_shapes(np.shape(pose)[:-1], np.shape(face))
+        out = kernels.flat_poses(flat_batch(pose, shape, 3), flat_batch(face, shape, dtype=np.int64),
+                                 *self._kernel_args)
+        return out.reshape(shape + (3,))
 
     def pose_from_flat(self, flat, face) -> np.ndarray:
         """Target scene body-frame pose from a flat-output pose (inverse of :meth:`flat_pose`)."""
-        flat = np.asarray(flat, float)
-        th = flat[..., 2] - self.heading[face]
-        off = self.ahead[face][..., None] * self.normal[face]
-        cs, sn = np.cos(th), np.sin(th)
-        x = flat[..., 0] - (cs * off[..., 0] - sn * off[..., 1])
-        y = flat[..., 1] - (sn * off[..., 0] + cs * off[..., 1])
-        return self.body.body_pose(stack_last(x, y, th))
+        shape = np.broadcast_shapes(np.shape(flat)[:-1], np.shape(face))
+        out = kernels.poses_from_flat(flat_batch(flat, shape, 3), flat_batch(face, shape, dtype=np.int64),
+                                      *self._kernel_args)
+        return out.reshape(shape + (3,))
 
     def sample_poses(self, poses, faces, goal, ds: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
         """Target poses every ``ds`` (m of flat-output arc) along the Dubins paths to ``goal`` from each of

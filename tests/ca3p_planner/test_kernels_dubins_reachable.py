@@ -11,9 +11,10 @@ from ca3p_msgs_py.mechanics import PushedBody
 from ca3p_msgs_py.scene_io import load_scene
 from ca3p_planner.kernels import dubins as dubins_kernels
 from ca3p_planner.kernels import reachable as reachable_kernels
+from ca3p_planner.kernels import steer as steer_kernels
 from ca3p_planner.reachable import FINE_RATIOS, ReachableSets
 from ca3p_planner.steer import FlatSteer
-from reference import dubins_numpy, reachable_numpy
+from reference import dubins_numpy, reachable_numpy, steer_numpy
 
 from ca3p_planner import dubins
 
@@ -161,6 +162,22 @@ def test_vertices_and_end_poses_match_numpy(reach):
             np.testing.assert_allclose(g, np.broadcast_to(w, np.shape(g)), rtol=0, atol=TOL)
 
 
+@pytest.mark.parametrize("scene", ["paper_scene1", "ur5_tabletop"])
+def test_flat_poses_match_numpy(scene):
+    steer = FlatSteer(PushedBody.target_of(load_scene(scene)))
+    rng = np.random.default_rng(37)
+    n_faces = steer.body.n_faces
+    poses = rng.uniform([-0.5, -0.5, -4.0], [0.5, 0.5, 4.0], (30, 3))
+    poses[:3, 2] = [0.0, np.pi, -np.pi]
+    faces = rng.integers(n_faces, size=30)
+    cases = [(poses, faces), (poses[0], 1), (poses[:, None, :], np.arange(n_faces)[None, :]), (poses[3], faces)]
+    for pose, face in cases:
+        got = steer.flat_pose(pose, face)
+        np.testing.assert_allclose(got, steer_numpy.flat_pose(steer, pose, face), rtol=0, atol=TOL)
+        np.testing.assert_allclose(steer.pose_from_flat(got, face), steer_numpy.pose_from_flat(steer, got, face),
+                                   rtol=0, atol=TOL)
+
+
 def test_steer_samples_match_numpy_path_by_path():
     scene = load_scene("paper_scene0")
     steer = FlatSteer(PushedBody.target_of(scene))
@@ -176,6 +193,6 @@ def test_steer_samples_match_numpy_path_by_path():
 
 
 def test_warm_up_covers_every_kernel():
-    for module in (dubins_kernels, reachable_kernels):
+    for module in (dubins_kernels, reachable_kernels, steer_kernels):
         module.warm_up()
         assert all(k.signatures for k in module.KERNELS)
