@@ -20,6 +20,8 @@ def stack_last(*parts) -> np.ndarray:
 def kernel_array(a, shape: tuple | None = None, dtype=np.float64) -> np.ndarray:
     """``a`` as compiled kernels take it: C-contiguous, writeable (numba types a read-only array apart, so a
     broadcast view would compile a second signature), of ``dtype``, broadcast to ``shape`` when given."""
+    if type(a) is np.ndarray and shape is None and a.dtype == dtype and a.flags.c_contiguous and a.flags.writeable:
+        return a  # already as the kernels take it (the common case on the hot paths)
     a = np.asarray(a, dtype)
     if shape is not None and a.shape != shape:
         a = np.broadcast_to(a, shape)

@@ -250,15 +250,18 @@ class CA3P:
         the nodes it rules out ``(n,)``. Only the pairs tried (up to the first clear path) mark ``goal_tried``."""
         t, n = self.tree, self.tree.n
         tried = self.goal_tried[:n].copy()
+        best = np.argsort(score, axis=None)[:GOAL_CANDIDATES]
+        best_nodes, best_faces = np.unravel_index(best, score.shape)
+        d = wrapped_diff(t.pose[None, :n], t.pose[best_nodes, None])  # (best, n, 3): every node from each candidate
+        near = (np.hypot(d[..., 0], d[..., 1]) < TRIED_RADIUS) & (np.abs(d[..., 2]) < TRIED_ANGLE)
         candidates, ruled_out = [], []
-        for flat in np.argsort(score, axis=None)[:GOAL_CANDIDATES]:
+        for k, flat in enumerate(best):
             if not np.isfinite(score.flat[flat]):
                 break
-            node, face = (int(v) for v in np.unravel_index(int(flat), score.shape))
+            node, face = int(best_nodes[k]), int(best_faces[k])
             if tried[node, face]:
                 continue
-            d = wrapped_diff(t.pose[:n], t.pose[node])
-            close = (np.hypot(d[:, 0], d[:, 1]) < TRIED_RADIUS) & (np.abs(d[:, 2]) < TRIED_ANGLE)
+            close = near[k]
             tried[:, face] |= close
             tried[node, face] = True
             candidates.append((node, face))
