@@ -21,7 +21,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from ca3p_msgs_py.mechanics import ROD_RADIUS, STEP_TIME, PushedBody
+from ca3p_msgs_py.mechanics import ROD_RADIUS, STEP_TIME, SUBSTEPS, PushedBody
 from ca3p_msgs_py.scene import FIXED, Scene
 from ca3p_msgs_py.tolerances import BODY_OVERLAP, FIXED_OVERLAP, ROD_OVERLAP
 
@@ -109,7 +109,8 @@ class InteractionModel:
                       "overlap": OVERLAP_TOLERANCE, "lcp": LCP_TOLERANCE}
         self._tolerances = tuple(float(tolerances[name]) for name in kis.TOLERANCE_NAMES)
         self._m, self._n_faces = m, t.n_faces
-        self._face_ids = [np.array([f], np.int64) for f in range(t.n_faces)]  # rollout_batch's faces, per face
+        mid, tan, _, _, _, inv_c2 = t.kernel_body
+        self._rollout_body = (mid, tan, inv_c2)  # the target as the step kernel's free-motion rollout takes it
 
     def initial_obstacle_poses(self) -> np.ndarray:
         """Scene obstacle poses (M, 3)."""
@@ -169,18 +170,16 @@ class InteractionModel:
 
         ``s`` contact offset (m), ``f_n``, ``f_t`` normalised forces (m/s), ``slide_rate`` (m/s), as in
         :mod:`ca3p_msgs_py.mechanics`. Without an active contact the outcome is exactly the free motion
-        :meth:`PushedBody.rollout`. The free motion is rolled out here, the rest is one
-        :func:`~ca3p_planner.kernels.interaction_step.step` call.
+        :meth:`PushedBody.rollout`. One :func:`~ca3p_planner.kernels.interaction_step.step` call, the free
+        motion's rollout included.
         """
         face, s, f_n, f_t, slide_rate, dt = int(face), float(s), float(f_n), float(f_t), float(slide_rate), float(dt)
         tp, op = self._check_inputs(target_pose, obstacle_poses, face)
-        path, offsets = self.target.rollout_batch(tp.reshape(1, 3), self._face_ids[face],
-                                                  np.array([[s, f_n, f_t, slide_rate]]), dt)
         (reason, target, new_s, new_op, moved, n_contacts, touched, residual, method, force, has_force,
-         *contacts) = kis.step(tp, op, path[:, 0], offsets[:, 0], face, s, f_n, f_t, slide_rate, dt, self.two_way,
-                               self._tverts, self._tcentroid, self._tradius, self._faces, self._tA, self._scale,
-                               self._c2, self._verts, self._centroids, self._radii, self._fixed, self._obs_A,
-                               self._limits, self.mu_ps, self.mu_so, float(ROD_RADIUS), self._tolerances)
+         *contacts) = kis.step(tp, op, face, s, f_n, f_t, slide_rate, dt, SUBSTEPS, self.two_way, self._tverts,
+                               self._tcentroid, self._tradius, self._faces, self._tA, self._scale, self._c2,
+                               self._verts, self._centroids, self._radii, self._fixed, self._obs_A, self._limits,
+                               self.mu_ps, self.mu_so, float(ROD_RADIUS), self._tolerances, *self._rollout_body)
         return StepOutcome(reason == kic.REASON_OK, kic.REASONS[reason], target, new_s, new_op, moved, n_contacts,
                            touched, residual, METHODS[method] if method >= 0 else None,
                            tuple(contacts) if len(contacts[0]) else (), force if has_force else None)

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from ca3p_msgs_py.mechanics_kernels import euler_rollout
 from numba import njit
 
 from .contact_lcp import solve_contacts
@@ -139,13 +140,15 @@ def _chain(op, polys, centres, radii, centroids, fixed, active, n_active: int, t
 
 
 @njit(cache=True)
-def step(tp, op, path, offsets, face: int, s: float, f_n: float, f_t: float, slide_rate: float, dt: float,
+def step(tp, op, face: int, s: float, f_n: float, f_t: float, slide_rate: float, dt: float, substeps: int,
          two_way: bool, tverts, tcentroid, tradius: float, faces, tA, scale: float, c2: float, verts, centroids,
-         radii, fixed, obs_A, limits, mu_ps: float, mu_so: float, rod_radius: float, tolerances):
+         radii, fixed, obs_A, limits, mu_ps: float, mu_so: float, rod_radius: float, tolerances, mid, tan,
+         inv_c2: float):
     """One step of the interaction model from the target at ``tp`` (3,) and the obstacles at ``op`` (M, 3),
     pushed on ``face`` at offset ``s`` (m) with the normalised force ``(f_n, f_t)`` (m/s) and ``slide_rate``
-    (m/s) for ``dt`` (s). ``path`` (S+1, 3) and ``offsets`` (S+1,) are the target's free motion
-    (:meth:`~ca3p_msgs_py.mechanics.PushedBody.rollout_path`); ``two_way`` the CA3P coupling (else CA3P-s);
+    (m/s) for ``dt`` (s). The target's free motion is rolled out first with ``substeps`` Euler sub-steps
+    (:func:`ca3p_msgs_py.mechanics_kernels.euler_rollout`, the target given to it as ``mid``, ``tan`` (F, 2),
+    ``tcentroid``, ``scale`` and ``inv_c2`` = 1 / c^2); ``two_way`` the CA3P coupling (else CA3P-s);
     ``tolerances`` as :data:`TOLERANCE_NAMES`.
 
     Returns ``(reason, target_pose (3,), contact_offset, obstacle_poses (M, 3), moved (M,) bool, n_contacts,
@@ -156,7 +159,13 @@ def step(tp, op, path, offsets, face: int, s: float, f_n: float, f_t: float, sli
     ``(f_n, f_t)`` on the target (two-way LCP) and the LCP's contacts (body ids).
     """
     touch_gap, fixed_tol, rod_tol, overlap_tol, lcp_tol = tolerances
-    m, last = op.shape[0], path.shape[0] - 1
+    start, rolled_face, inputs = np.empty((1, 3)), np.full(1, face, np.int64), np.empty((1, 4))
+    start[0, 0], start[0, 1], start[0, 2] = tp[0], tp[1], tp[2]
+    inputs[0, 0], inputs[0, 1], inputs[0, 2], inputs[0, 3] = s, f_n, f_t, slide_rate
+    rolled, rolled_s = euler_rollout(start, rolled_face, inputs, mid, tan, tcentroid[0], tcentroid[1], scale, inv_c2,
+                                     dt, substeps)
+    path, offsets = rolled.reshape((substeps + 1, 3)), rolled_s.reshape(substeps + 1)
+    m, last = op.shape[0], substeps
     free_s = offsets[last]
     c0 = centroid_pose(tp[0], tp[1], tp[2], tcentroid[0], tcentroid[1])
     c1 = centroid_pose(path[last, 0], path[last, 1], path[last, 2], tcentroid[0], tcentroid[1])
@@ -307,8 +316,7 @@ def warm_up() -> None:
     tA = np.diag([1.0, 1.0, 1.0 / 0.01**2])
     verts, centroids, radii = np.stack([box, box]), np.zeros((2, 2)), np.full(2, 0.015)
     op = np.array([[0.0205, 0.0, 0.0], [0.041, 0.0, 0.0]])
-    path = np.array([[0.0, 0.0, 0.0], [0.001, 0.0, 0.0]])
     for two_way in (True, False):
-        step(np.zeros(3), op, path, np.zeros(2), 0, 0.0, 0.1, 0.0, 0.0, 0.05, two_way, box, np.zeros(2), 0.015,
-             faces, tA, 1.0, 1e-4, verts, centroids, radii, np.zeros(2, np.int64), np.stack([tA, tA]),
-             (-1.0, 1.0, -1.0, 1.0), 0.3, 0.3, 0.005, (0.002, 1e-4, 1e-4, 1e-4, 1e-8))
+        step(np.zeros(3), op, 0, 0.0, 0.1, 0.0, 0.0, 0.05, 5, two_way, box, np.zeros(2), 0.015, faces, tA, 1.0,
+             1e-4, verts, centroids, radii, np.zeros(2, np.int64), np.stack([tA, tA]), (-1.0, 1.0, -1.0, 1.0), 0.3,
+             0.3, 0.005, (0.002, 1e-4, 1e-4, 1e-4, 1e-8), faces[:, :2].copy(), faces[:, 2:4].copy(), 1e4)
