@@ -176,9 +176,10 @@ def test_a_goal_while_one_plans_is_rejected_and_a_cancel_stops_the_search(planne
     R = ComputePathToPose.Result
     probe, proc = planner
     scene = load_scene(SCENE)
-    # a 10 um goal tolerance: the search would run until its 120 s limit
+    # a search that runs until its 120 s limit: RRTc, which never pushes, finds no way past the hexagon and the
+    # boxes, and a 10 um goal tolerance on top (a compiled CA3P search can reach a goal within a second)
     probe.set_params(time_limit=120.0, max_nodes=1_000_000, position_tolerance=1e-5)
-    long = probe.send(probe.goal(scene.goal.pose))
+    long = probe.send(probe.goal(scene.goal.pose, planner_id="rrtc"))
     assert long.accepted
     second = probe.send(probe.goal(NEAR_GOAL))
     assert not second.accepted  # at once: the goal response, not a result after the first plan

@@ -43,6 +43,7 @@ class Client:
         self.node = rclpy.create_node(f"test_client_{abs(hash(service)) % 10000}")
         self.scene_pub = self.node.create_publisher(MarkerArray, scene_topic, qos_for(names.SCENE_STATE))
         self.publishing = True
+        self.published_to_planner = 0  # scene messages published while the planner was subscribed
         self.controls, self.statuses = [], []
         self.node.create_subscription(JointTrajectory, names.PLAN_CONTROL, self.controls.append, LATCHED_QOS)
         self.node.create_subscription(DiagnosticArray, names.DIAGNOSTICS, self._on_diag, qos_for(names.DIAGNOSTICS))
@@ -62,6 +63,16 @@ class Client:
         if self.publishing:
             stamp = self.node.get_clock().now().nanoseconds
             self.scene_pub.publish(scene_to_markers(self.scene, stamp))
+            if self.scene_pub.get_subscription_count() > 0:
+                self.published_to_planner += 1
+
+    def wait_for_scene_delivery(self, messages: int = 5, timeout: float = 30.0) -> None:
+        """Until ``messages`` scene messages went out with the planner subscribed (its first request must
+        plan from the topic, not the file)."""
+        deadline = time.monotonic() + timeout
+        while self.published_to_planner < messages and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert self.published_to_planner >= messages, "the planner never subscribed to the scene topic"
 
     def call(self, request, timeout=60.0):
         assert self.client.wait_for_service(timeout_sec=20.0), "the /plan service did not appear"
@@ -109,8 +120,12 @@ def _set_params(node_name, **values):
         assert cli.wait_for_service(timeout_sec=10.0)
         req = SetParameters.Request()
         for k, v in values.items():
-            pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(v)) if isinstance(v, float) \
-                else ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=int(v))
+            if isinstance(v, str):
+                pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=v)
+            elif isinstance(v, float):
+                pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=v)
+            else:
+                pv = ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=int(v))
             req.parameters.append(Parameter(name=k, value=pv))
         fut = cli.call_async(req)
         rclpy.spin_until_future_complete(node, fut, timeout_sec=10.0)
@@ -135,6 +150,7 @@ def test_plan_service_good_and_bad_requests(ros, tmp_path):
         client = Client(scene)
         try:
             # a good request: start = the target's current pose (zero quaternion)
+            client.wait_for_scene_delivery()
             resp, (status, values) = client.call(make_plan_request(goal))
             poses = resp.plan.poses
             assert len(poses) > 10, group.logs()
@@ -178,15 +194,19 @@ def test_plan_service_good_and_bad_requests(ros, tmp_path):
             values = _assert_failure(client.call(make_plan_request(goal)), "stale_scene", "target")
             client.publishing = True
             time.sleep(0.5)
-            # a second request while one is planning is refused at once with "busy", not dropped
+            # a second request while one is planning is refused at once with "busy", not dropped. The first must
+            # still be planning a second later, and a compiled CA3P search can finish in less: it is RRTc, which
+            # never pushes and so finds no way through paper_scene0's row of boxes before its 8 s time limit
+            _set_params("ca3p_planner", planner="rrtc", time_limit=8.0, max_nodes=1_000_000)
             first = client.client.call_async(make_plan_request(goal))
-            time.sleep(0.3)
+            time.sleep(1.0)
             resp, (status, values) = client.call(make_plan_request(goal))
             assert len(resp.plan.poses) == 0 and values["code"] == "busy", (values, status.message)
             deadline = time.monotonic() + 60
             while not first.done() and time.monotonic() < deadline:
                 time.sleep(0.05)
-            assert first.done() and len(first.result().plan.poses) > 10
+            assert first.done() and len(first.result().plan.poses) == 0  # RRTc's time limit ended it
+            _set_params("ca3p_planner", planner="ca3p", time_limit=30.0, max_nodes=1500)
             time.sleep(0.5)  # let the first request's status arrive before the next call counts statuses
             # the node still answers a good request, and counts requests
             resp, (status, values) = client.call(make_plan_request(goal))
