@@ -32,6 +32,7 @@ from .polygons import (
     sat_penetration_pair,
     separation_distance_pair,
     transform_into,
+    transform_stack,
 )
 
 REASON_OK, REASON_FIXED, REASON_ROD, REASON_OVERLAP, REASON_WORKSPACE, REASON_OFFSET, REASON_LCP = range(7)
@@ -68,15 +69,6 @@ def centres_of(op, centroids):
         c, s = math.cos(op[j, 2]), math.sin(op[j, 2])
         out[j, 0] = op[j, 0] + c * centroids[j, 0] - s * centroids[j, 1]
         out[j, 1] = op[j, 1] + s * centroids[j, 0] + c * centroids[j, 1]
-    return out
-
-
-@njit(cache=True)
-def polygons_of(verts, op):
-    """World polygons (M, K2, 2) of the obstacles at poses ``op`` (M, 3)."""
-    out = np.empty(verts.shape)
-    for j in range(verts.shape[0]):
-        transform_into(verts[j], op[j, 0], op[j, 1], op[j, 2], out[j])
     return out
 
 
@@ -208,7 +200,7 @@ def push_out(t_poly, tcx: float, tcy: float, reach: float, new_op, verts, centro
     target centroid ``(tcx, tcy)`` are examined, all at their poses before any push. True when a fixed one
     overlaps it by more than ``fixed_tolerance`` (m)."""
     centres = centres_of(new_op, centroids)
-    polys = polygons_of(verts, new_op)
+    polys = transform_stack(verts, new_op)
     jammed = False
     for j in range(new_op.shape[0]):
         if near(tcx, tcy, reach, centres, radii, j):
@@ -228,7 +220,7 @@ def overlap_problem(new_op, moved, verts, centroids, radii, fixed, fixed_toleran
     """True when an obstacle with ``moved[j]`` overlaps another obstacle at ``new_op`` by more than the pair's
     tolerance (``fixed_tolerance`` into a fixed one, ``overlap_tolerance`` into a movable one; m)."""
     centres = centres_of(new_op, centroids)
-    polys = polygons_of(verts, new_op)
+    polys = transform_stack(verts, new_op)
     for j in range(new_op.shape[0]):
         if not moved[j]:
             continue

@@ -38,14 +38,21 @@ from .interaction_checks import (
     in_workspace,
     near,
     overlap_problem,
-    polygons_of,
     push_out,
     rod_checks,
     rod_position,
     target_polygon,
 )
 from .polygon_contact import contact_manifold_pair, first_contact_pair
-from .polygons import dot_mm, dot_mv, polygon_distance_pair, sat_depth_pair, separation_distance_pair, transform_into
+from .polygons import (
+    dot_mm,
+    dot_mv,
+    polygon_distance_pair,
+    sat_depth_pair,
+    separation_distance_pair,
+    transform_into,
+    transform_stack,
+)
 
 #: ``tolerances`` of :func:`step`, in this order (m, except the LCP residual): touch gap, penetration into a
 #: fixed body, rod penetration, overlap of two movable bodies, largest residual of a solved LCP.
@@ -173,7 +180,7 @@ def step(tp, op, face: int, s: float, f_n: float, f_t: float, slide_rate: float,
     mx, my = 0.5 * (c0[0] + c1[0]), 0.5 * (c0[1] + c1[1])
     reach = tradius + half + 2 * rod_radius + touch_gap
     centres = centres_of(op, centroids)
-    polys = polygons_of(verts, op)
+    polys = transform_stack(verts, op)
     swept = np.empty((last + 1, tverts.shape[0], 2))
     for i in range(last + 1):
         transform_into(tverts, path[i, 0], path[i, 1], path[i, 2], swept[i])
