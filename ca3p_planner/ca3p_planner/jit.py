@@ -65,7 +65,7 @@ def warm_up() -> WarmUp:
             m.warm_up()
     seconds = time.perf_counter() - t0
     ks = dispatchers()
-    return WarmUp(seconds=seconds, signatures={n: len(k.signatures) for n, k in ks.items()},
+    return WarmUp(seconds=seconds, signatures=signature_counts(),
                   cache_hits={n: sum(k.stats.cache_hits.values()) for n, k in ks.items()},
                   compiled={n: sum(k.stats.cache_misses.values()) for n, k in ks.items()})
 
@@ -73,6 +73,7 @@ def warm_up() -> WarmUp:
 def main(argv=None) -> int:
     """``python -m ca3p_planner.jit [--json]``: warm (compile or load) every kernel and say what it took."""
     import argparse
+    import dataclasses
     import json
 
     p = argparse.ArgumentParser(prog="python -m ca3p_planner.jit", description=main.__doc__)
@@ -80,8 +81,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     report = warm_up()
     if args.json:
-        print(json.dumps({"seconds": report.seconds, "signatures": report.signatures,
-                          "cache_hits": report.cache_hits, "compiled": report.compiled}))
+        print(json.dumps(dataclasses.asdict(report)))
     else:
         print(f"ca3p_planner.jit: {report.summary()}")
     return 0
