@@ -41,6 +41,7 @@ import numpy as np
 from . import run_monitor as rm
 from .bag_metadata import ensure_bag_metadata
 from .bringup_config import BringupConfig, BringupError, parse_command_line, ready_requirements
+from .cpu_usage import CpuMeter, cpu_report, trees
 from .node_set import NodeSet
 from .recorder import EXIT_DISK_FULL, EXIT_WRITE_FAILED
 from .results import FrameSampler, format_summary, log_tail, save_summary, write_figures
@@ -48,6 +49,7 @@ from .start_up import check_executables, start_up_checks
 from .video import write_media_best_effort
 
 CONTROLLER_STATUS = "ca3p_controller: execution"
+CPU_SAMPLE_PERIOD_S = 0.5  # wall s between /proc readings: a tree that ends loses at most this much
 
 
 class Bringup:
@@ -74,6 +76,9 @@ class Bringup:
         self.executor = None
         self.spin_thread = None
         self.exit_code: int | None = None
+        self.cpu = CpuMeter(trees({}))
+        self._goal_wall: float | None = None  # time.monotonic() when the goal was sent
+        self._next_cpu_sample = 0.0
 
     # ------------------------------------------------------------------ time
     def now(self) -> float:
@@ -263,6 +268,9 @@ class Bringup:
                 print(f"[bringup] warning: goal_pose has {self.goal_pub.get_subscription_count()} subscriber(s) "
                       f"after {self.cfg.goal_wait:g} s (expected {want}); sending anyway", flush=True)
         t = self.now()
+        self.cpu = CpuMeter(trees(self.pids()))
+        self.cpu.begin()
+        self._goal_wall = time.monotonic()
         self.goal_pub.publish(pose_stamped(self.scene.goal.pose, stamp_ns=int(round(t * 1e9))))
         with self.lock:
             self.monitor.start(t)
@@ -299,6 +307,9 @@ class Bringup:
             dead = self.nodes.dead()
             if dead is not None:
                 return self.node_died(*dead)
+            if time.monotonic() >= self._next_cpu_sample:
+                self._next_cpu_sample = time.monotonic() + CPU_SAMPLE_PERIOD_S
+                self.cpu.sample()
             with self.lock:
                 outcome = self.monitor.update(self.now())
                 line = self.monitor.progress_line()
@@ -340,6 +351,10 @@ class Bringup:
         self.send_goal()
         return self.follow()
 
+    def pids(self) -> dict[str, int]:
+        """The pid of every process of the run, by key."""
+        return {k: p.pid for k, p in self.procs.items()}
+
     # ------------------------------------------------------------------ end
     def close(self, code: int) -> dict:
         """Stop everything, clean shared memory, write the results; returns the summary."""
@@ -352,6 +367,10 @@ class Bringup:
             self.node.destroy_node()
         if self.executor is not None:
             self.executor.shutdown(timeout_sec=1.0)
+        self.cpu.sample()  # the last reading while every tree is still there
+        wall_span = time.monotonic() - self._goal_wall if self._goal_wall is not None else None
+        t0 = self.monitor.t_start
+        sim_span = self.now() - t0 if t0 is not None else None
         codes = self.nodes.stop()
         removed = clean_shared_memory()
         if note := ensure_bag_metadata(self.cfg.record):  # the recorder writes it; killed, it could not
@@ -367,6 +386,7 @@ class Bringup:
                                "exit_code": codes.get(k), "killed": bool(p.killed)} for k, p in self.procs.items()},
                 node_logs={k: str(p.log_path) for k, p in self.procs.items()},
                 shared_memory_removed=len(removed), planner_results=self.planner_results,
+                cpu=cpu_report(self.cpu.table(), sim_span, wall_span),
                 command_line=["ca3p-bringup", *self.cfg.argv])
             executed, plans = list(self.monitor.executed), [p.poses for p in self.monitor.plans]
             final = dict(self.monitor.last_poses)

@@ -26,6 +26,8 @@ import numpy as np
 from ca3p_msgs_py.plotting import COLOURS, draw_scene, plt
 from ca3p_msgs_py.scene import Scene
 
+from .cpu_usage import cpu_line
+
 
 def _clean(v):
     """JSON-safe copy: NaN/inf floats become None, numpy values become Python values, tuples lists."""
@@ -208,7 +210,8 @@ def format_summary(s: dict, out: str | Path) -> str:
             f"final error {f(s['final_position_error_m'], ' m')} / {f(s['final_angle_error_rad'], ' rad')}, "
             f"replans {s['replans']}, face switches {s['face_switches']}, obstacles moved {s['obstacles_moved']}, "
             f"wall {f(s.get('wall_time_s'), ' s')}\n"
-            f"          results in {out}/: {', '.join(files)}")
+            + (f"          {line}\n" if (line := cpu_line(s.get("cpu"))) else "")
+            + f"          results in {out}/: {', '.join(files)}")
 
 
 def log_tail(path: str | Path, lines: int = 15) -> str:

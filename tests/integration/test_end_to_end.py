@@ -165,6 +165,11 @@ def check_run(processes, scene, out: Path, code: int, bringup_args: list[str]) -
     for name, log in summary.get("node_logs", {}).items():
         assert "context is invalid" not in Path(log).read_text(errors="replace"), f"{name} at exit:\n{logs}"
     assert not [k for k, p in summary["processes"].items() if p["killed"]], summary["processes"]
+    # every process's CPU over the run, the bringup's own included, and its rate per sim second
+    cpu = summary["cpu"]
+    assert set(cpu["per_process_s"]) == {*summary["processes"], "bringup"}, cpu
+    assert all(v > 0 for v in cpu["per_process_s"].values()), cpu
+    assert cpu["sim_s"] >= summary["time_to_goal_s"] and cpu["cpu_per_sim_s"] > 0, cpu
 
     # 1. the target within the execution tolerance: the summary and the recorded ground truth
     tol = scene.goal.execution_tolerance
