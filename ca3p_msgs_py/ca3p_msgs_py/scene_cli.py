@@ -110,7 +110,7 @@ Existing files of the same name are overwritten.""",
         epilog="exit status: 0 ok (one line per file written); 2 when the boxes cannot all be placed (the "
                "message names K and the attempts) or a bad command line")
     p.add_argument("--boxes", "-k", type=_at_least(0), required=True, metavar="K",
-                   help=f"number of boxes (0-{rs.max_boxes(load_scene(rs.TEMPLATE_SCENE))}, by marker ids; "
+                   help="number of boxes (at most one per marker id the template leaves free; "
                         "up to 12 place for every seed tried)")
     p.add_argument("--fixed-fraction", "-f", type=_fraction, default=0.0, metavar="F",
                    help="fraction of the boxes that are fixed, 0-1 (default 0: all movable)")
