@@ -23,8 +23,8 @@ import threading  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+from ca3p_msgs_py.process_group import ProcessGroup, wait_until  # noqa: E402
 from ca3p_msgs_py.scene_io import load_scene  # noqa: E402
-from ca3p_msgs_py.testing import ProcessGroup, wait_until  # noqa: E402
 
 from ca3p_msgs_py import names  # noqa: E402
 

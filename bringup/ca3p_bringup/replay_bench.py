@@ -96,7 +96,7 @@ def run_bench(run: str | Path, rate: float = 1.0, scene: str | None = None, log_
     import rclpy
     from ca3p_msgs_py.environment import apply_to_current_process, reserve_domain_id
     from ca3p_msgs_py.process import resolve_executable
-    from ca3p_msgs_py.testing import ProcessGroup, spin_until
+    from ca3p_msgs_py.process_group import ProcessGroup, spin_until
     from rclpy.executors import SingleThreadedExecutor
 
     from .bringup_config import node_launch, parse_command_line
