@@ -12,6 +12,7 @@ A bad option, scene or override raises :class:`BringupError` (exit code 2).
 from __future__ import annotations
 
 import argparse
+import importlib
 import importlib.util
 import os
 import sys
@@ -156,7 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ready-timeout", type=float, help="wall s for the nodes to come up")
     p.add_argument("--param", action="append", default=[], metavar="NODE:NAME:=VALUE",
                    help="parameter override, NODE = sim|perception|planner|controller or its package/node name "
-                        "(e.g. planner:time_limit:=20, ca3p_sim:lockstep:=true); repeatable")
+                        "(e.g. planner:time_limit:=20.0, ca3p_sim:lockstep:=true); repeatable")
     p.add_argument("--config", help="bringup YAML (default: the package's config/bringup.yaml)")
     return p
 
@@ -166,11 +167,52 @@ def parse_param_override(text: str, specs: dict[str, NodeSpec]) -> tuple[str, st
     head, sep, value = text.partition(":=")
     node, colon, name = head.partition(":")
     if not sep or not colon or not node or not name:
-        raise BringupError(f"--param {text!r}: expected NODE:NAME:=VALUE (e.g. planner:time_limit:=20)")
+        raise BringupError(f"--param {text!r}: expected NODE:NAME:=VALUE (e.g. planner:time_limit:=20.0)")
     for key, spec in specs.items():
         if node in (key, spec.package, spec.node_name):
             return key, name, value
     raise BringupError(f"--param {text!r}: unknown node {node!r} (one of {', '.join(specs)})")
+
+
+_ROS_TRUE = {"y", "Y", "yes", "Yes", "YES", "true", "True", "TRUE", "on", "On", "ON"}
+_ROS_FALSE = {"n", "N", "no", "No", "NO", "false", "False", "FALSE", "off", "Off", "OFF"}
+
+
+def ros_value(text: str) -> bool | int | float | str:
+    """``VALUE`` of ``--ros-args -p NAME:=VALUE`` as rcl reads it: a quoted string, a bool word, an int, a
+    float, else the text (so ``20`` is an int, which a float parameter refuses)."""
+    if len(text) >= 2 and text[0] == text[-1] and text[0] in "'\"":
+        return text[1:-1]
+    if text in _ROS_TRUE or text in _ROS_FALSE:
+        return text in _ROS_TRUE
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    return text
+
+
+def check_override(spec: NodeSpec, name: str, text: str) -> None:
+    """``BringupError`` where node ``spec`` would refuse ``name:=text`` at start (an unknown name, a wrong
+    type, a value out of range) instead of dying with exit 2. A package without a parameter table
+    (``<package>.parameters.TABLE``: the recorder) is not checked."""
+    if not text:
+        raise BringupError(f"--param {spec.key}:{name}:=: no value (rcl refuses an empty one; quote it: '')")
+    try:
+        table = importlib.import_module(f"{spec.package}.parameters").TABLE
+    except (ImportError, AttributeError):
+        return
+    if name not in table:
+        raise BringupError(f"--param {spec.key}:{name}:={text}: {table.node} has no parameter {name!r} "
+                           f"(its parameters: {', '.join(table.names)})")
+    value = ros_value(text)
+    if problem := table.check(name, value):
+        default = table[name].default
+        hint = " (write it with a decimal point, e.g. 20.0)" if isinstance(default, float) and \
+            isinstance(value, int) and not isinstance(value, bool) else \
+            " (a string: quote it, e.g. :='1')" if isinstance(default, str) else ""
+        raise BringupError(f"--param {spec.key}:{name}:={text}: {problem}{hint}")
 
 
 def _positive(name: str, v: float, allow_zero: bool = False) -> float:
@@ -206,6 +248,7 @@ def parse_command_line(argv: list[str] | None = None, now: float | None = None) 
     overrides: dict[str, list[tuple[str, str]]] = {}
     for text in args.param:
         key, name, value = parse_param_override(text, specs)
+        check_override(specs[key], name, value)
         overrides.setdefault(key, []).append((name, value))
     seed = args.seed if args.seed is not None else d.get("seed")
     return BringupConfig(

@@ -105,6 +105,11 @@ def test_defaults_and_out_folder(tmp_path):
     (["--scene", "/nonexistent/scene.json"], "no such file"),
     (["--param", "planner:time_limit=3"], "NODE:NAME:=VALUE"),
     (["--param", "robot:speed:=3"], "unknown node"),
+    (["--param", "planner:time_limit:=20"], "expected a float, got 20 .*decimal point"),
+    (["--param", "planner:time_limt:=20.0"], "ca3p_planner has no parameter 'time_limt'"),
+    (["--param", "planner:time_limit:=-1.0"], "time_limit: -1.0 is below 0.1 s"),
+    (["--param", "perception:world_frame_source:=somewhere"], "is not one of"),
+    (["--param", "sim:lockstep:="], "no value"),
 ])
 def test_bad_command_lines(argv, match):
     with pytest.raises(bc.BringupError, match=match):
@@ -114,7 +119,7 @@ def test_bad_command_lines(argv, match):
 def test_node_launch_parameters_and_overrides(tmp_path):
     cfg = bc.parse_command_line(["--out", str(tmp_path), "--rtf", "2", "--camera-rate", "0", "--seed", "7",
                                  "--param", "ca3p_sim:lockstep:=true", "--param", "sim:real_time_factor:=3.0",
-                                 "--param", "planner:time_limit:=20"])
+                                 "--param", "planner:time_limit:=20.0"])
     sim = bc.node_launch(cfg, "sim")
     args = sim.ros_args
     assert args[:2] == ["--params-file", str(sim.params_file)] and sim.params_file.name == "sim.yaml"
@@ -123,7 +128,7 @@ def test_node_launch_parameters_and_overrides(tmp_path):
                  "real_time_factor:=3.0"]  # overrides last: they win
     planner = bc.node_launch(cfg, "planner")
     pp = [planner.ros_args[i + 1] for i, a in enumerate(planner.ros_args) if a == "-p"]
-    assert pp == ["scene_file:=ur5_tabletop", "seed:=7", "use_sim_time:=true", "time_limit:=20"]
+    assert pp == ["scene_file:=ur5_tabletop", "seed:=7", "use_sim_time:=true", "time_limit:=20.0"]
     assert bc.ready_requirements(cfg, "sim")["publishes"] == ["/clock", "/sim/scene/ground_truth"]  # no camera
     assert bc.ready_requirements(cfg, "planner")["services"] == ["/plan"]
     no_sim = bc.parse_command_line(["--out", str(tmp_path), "--nodes", "planner"])
@@ -166,3 +171,24 @@ def test_format_summary_and_log_tail(tmp_path):
     log.write_text("\n".join(f"line {k}" for k in range(40)))
     assert log_tail(log, 3).splitlines() == ["    line 37", "    line 38", "    line 39"]
     assert log_tail(tmp_path / "missing.log") == ""
+
+
+def test_override_values_are_read_as_rcl_reads_them():
+    """``ros_value`` against rclpy itself: the type rcl gives each ``-p`` text is the one the check sees."""
+    rclpy = pytest.importorskip("rclpy")
+    from rclpy.context import Context
+    from rclpy.node import Node
+
+    texts = {"i": "20", "f": "20.0", "e": "1e3", "b": "yes", "c": "Off", "s": "abc", "q": "'1'", "n": "-3"}
+    context = Context()
+    rclpy.init(args=["--ros-args", *[a for k, t in texts.items() for a in ("-p", f"{k}:={t}")]], context=context)
+    try:
+        node = Node("override_types", context=context, allow_undeclared_parameters=True,
+                    automatically_declare_parameters_from_overrides=True)
+        for name, text in texts.items():
+            got = node.get_parameter(name).value
+            assert bc.ros_value(text) == got and type(bc.ros_value(text)) is type(got), (text, got)
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+
