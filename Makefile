@@ -34,7 +34,7 @@ warm: $(STAMP)
 
 ## the whole test suite (lint first); the README's test command
 test: lint warm
-	$(PY) -m pytest tests
+	$(PY) -m pytest tests --durations=25
 
 ## fast tests only (no ROS graph, no closed loop)
 unit: warm
