@@ -154,6 +154,9 @@ class Scene:
     description: str = ""
     robot_base_pose: tuple[float, float, float] | None = None
     extras: dict = field(default_factory=dict)  # extension fields ("x-..."), kept on write
+    #: ``workspace.keep_obstacles_inside``: no plan pushes a movable obstacle's footprint out of the workspace
+    #: (default False: the table's edge, ``tabletop.yaml`` ``world.table``, is the only bound, as in the paper)
+    keep_obstacles_inside: bool = False
 
     @property
     def bodies(self) -> tuple[Body, ...]:

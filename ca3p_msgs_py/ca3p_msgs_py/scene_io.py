@@ -130,7 +130,8 @@ def scene_to_dict(scene: Scene) -> dict:
         "name": scene.name,
         "description": scene.description,
         "units": "SI: metres, radians; poses are [x, y, theta] of the body frame in the world (table) frame",
-        "workspace": {"x": list(scene.workspace_x), "y": list(scene.workspace_y)},
+        "workspace": {"x": list(scene.workspace_x), "y": list(scene.workspace_y),
+                      **({"keep_obstacles_inside": True} if scene.keep_obstacles_inside else {})},
         "friction": {k: getattr(scene.friction, k) for k in _FRICTION},
         "object_height": scene.object_height,
         "target": scene.target.to_dict(),
@@ -272,8 +273,11 @@ def scene_from_dict(data: dict, source: str = "<dict>", name: str | None = None)
     r.obj(data, "", _TOP, _TOP_REQUIRED)
     if "format" in data and data["format"] != FORMAT:
         r.fail("format", f"unsupported format {data['format']!r} (expected {FORMAT!r})")
-    ws = r.obj(data["workspace"], "workspace", {"x", "y"}, {"x", "y"})
+    ws = r.obj(data["workspace"], "workspace", {"x", "y", "keep_obstacles_inside"}, {"x", "y"})
     wx, wy = r.interval(ws["x"], "workspace.x"), r.interval(ws["y"], "workspace.y")
+    keep_inside = ws.get("keep_obstacles_inside", False)
+    if not isinstance(keep_inside, bool):
+        r.fail("workspace.keep_obstacles_inside", f"must be true or false, got {json.dumps(keep_inside)}")
     r.diagonal = math.hypot(wx[1] - wx[0], wy[1] - wy[0])
     fr = r.obj(data["friction"], "friction", set(_FRICTION), set(_FRICTION))
     friction = Friction(*(r.number(fr[k], f"friction.{k}", nonneg=True) for k in _FRICTION))
@@ -296,7 +300,7 @@ def scene_from_dict(data: dict, source: str = "<dict>", name: str | None = None)
         r.fail("description", "must be a string")
     extras = {k: v for k, v in data.items() if str(k).startswith(("x-", "x_"))}
     scene = Scene(name or str(data.get("name", "scene")), wx, wy, friction, object_height, target, goal,
-                  obstacles, description, base, extras)
+                  obstacles, description, base, extras, keep_inside)
     _check_consistency(r, scene)
     return scene
 

@@ -10,6 +10,7 @@ so set ``CA3P_TABLETOP`` to change the rod (docs/contract.md "Tabletop").
 from __future__ import annotations
 
 import functools
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -64,6 +65,9 @@ class Tabletop:
     reference_id: int
     reference_size: float
     reference_pose: tuple[float, float, float]
+    #: the table top's extent in ``world`` (m): ``x`` and ``y`` as (min, max); a body pushed past it falls
+    table_x: tuple[float, float]
+    table_y: tuple[float, float]
 
     @property
     def rod_radius(self) -> float:
@@ -73,6 +77,15 @@ class Tabletop:
     def base_pose_for(self, scene) -> tuple[float, float, float]:
         """The UR5 base pose for ``scene``: its ``robot.base_pose`` if given, else the rig's."""
         return scene.robot_base_pose if scene.robot_base_pose is not None else self.robot_base_pose
+
+    def obstacle_bounds(self, scene) -> tuple[float, float, float, float]:
+        """``(x_min, x_max, y_min, y_max)`` (m, ``world``): where a movable obstacle's footprint of ``scene`` must
+        stay: on the table, and inside the workspace too where the scene's ``workspace.keep_obstacles_inside``."""
+        x0, x1, y0, y1 = (*self.table_x, *self.table_y)
+        if scene.keep_obstacles_inside:
+            x0, x1 = max(x0, scene.workspace_x[0]), min(x1, scene.workspace_x[1])
+            y0, y1 = max(y0, scene.workspace_y[0]), min(y1, scene.workspace_y[1])
+        return (x0, x1, y0, y1)
 
 
 #: Environment variable naming the tabletop file of every component of a process and its children
@@ -88,6 +101,13 @@ def default_tabletop_path() -> Path:
 def active_tabletop_path() -> Path:
     """The tabletop file this process uses: ``$CA3P_TABLETOP`` if set and not empty, else the shipped one."""
     return Path(os.environ.get(TABLETOP_ENV) or default_tabletop_path())
+
+
+@functools.cache
+def active_tabletop() -> Tabletop:
+    """The active tabletop file (:func:`active_tabletop_path`), read once per process: the planner's and the
+    validator's table extent (:meth:`Tabletop.obstacle_bounds`)."""
+    return _read(active_tabletop_path())
 
 
 @functools.cache
@@ -131,6 +151,27 @@ def _read(p: Path) -> Tabletop:
             reference_id=int(ar["reference"]["id"]),
             reference_size=float(ar["reference"]["size"]),
             reference_pose=tuple(float(v) for v in ar["reference"]["pose"]),
+            **_table(p, d),
         )
     except (KeyError, TypeError, ValueError) as exc:
+        if str(exc).startswith(f"{p}: "):
+            raise
         raise ValueError(f"{p}: malformed tabletop file: {exc!r}") from None
+
+
+def _table(p: Path, d: dict) -> dict:
+    """``table_x`` and ``table_y`` from the file's ``world.table``; a ValueError naming the field when bad."""
+    world = d.get("world")
+    table = world.get("table") if isinstance(world, dict) else None
+    if not isinstance(table, dict) or set(table) != {"x", "y"}:
+        raise ValueError(f"{p}: world.table: must be {{x: [min, max], y: [min, max]}} (m), got {table!r}")
+    out = {}
+    for axis in ("x", "y"):
+        v = table[axis]
+        ok = (isinstance(v, list) and len(v) == 2 and all(isinstance(e, (int, float)) and not isinstance(e, bool)
+                                                          and math.isfinite(e) for e in v) and v[0] < v[1])
+        if not ok:
+            raise ValueError(f"{p}: world.table.{axis}: must be [min, max], finite numbers (m) with min < max, "
+                             f"got {v!r}")
+        out[f"table_{axis}"] = (float(v[0]), float(v[1]))
+    return out

@@ -1,6 +1,12 @@
 # The UR5 tabletop rig shared by sim, perception and bringup (load it with
 # ca3p_msgs_py.tabletop.load_tabletop()). SI units; poses in `world` (the table frame:
 # z = 0 on the table top, z up). A scene file's robot.base_pose overrides robot.base_pose.
+world:
+  # the table top's extent [min, max] (m): no plan pushes a movable obstacle's footprint past it, and
+  # the sim's table ends there. It holds the largest shipped workspace (ur5_tabletop, [0, 0.55]^2)
+  # with 0.25 m to spare on three sides for reference markers, and the UR5 base's Φ150 mm foot
+  # (down to y = -0.255) with 0.095 m behind it.
+  table: {x: [-0.25, 0.80], y: [-0.35, 0.80]}
 robot:
   # planar pose [x, y, yaw] of the UR5 base frame in world; the base stands on the table
   base_pose: [0.275, -0.18, 1.5707963267948966]
