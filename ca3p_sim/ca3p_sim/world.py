@@ -41,6 +41,8 @@ TIP_ERROR_CAP = 0.01  # m: the tip reference never runs further than this ahead 
 #: ``ur5._rod_collision``) then straddles their mid height, where the simulated push matches the
 #: planar limit-surface model best (tests/ca3p_sim/test_physics.py); lower pushes turn boxes more.
 PUSH_TIP_Z = 0.02
+TABLE_THICKNESS = 0.1  # m: the table top's slab (its top face at z = 0)
+TABLE_HEIGHT = 0.75  # m: the floor lies this far below the table top, where a body pushed off the table lands
 _SEG_LINK_SHIFT = 24
 _EGL_OWNER: int | None = None  # the SimWorld (id) holding this process's EGL plugin
 
@@ -104,12 +106,17 @@ class SimWorld:
         pb.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSolverIterations=20, numSubSteps=0,
                                      deterministicOverlappingPairs=1, enableConeFriction=1)
         s = self.scene
-        cx, cy = 0.5 * sum(s.workspace_x), 0.5 * sum(s.workspace_y)
-        half = [3.0, 3.0, 0.05]  # large enough that its edges stay out of the camera view
+        tt = self.tabletop
+        # the table top as tabletop.yaml's world.table says: a body pushed past its edge falls to the floor
+        cx, cy = 0.5 * sum(tt.table_x), 0.5 * sum(tt.table_y)
+        half = [0.5 * (tt.table_x[1] - tt.table_x[0]), 0.5 * (tt.table_y[1] - tt.table_y[0]), 0.5 * TABLE_THICKNESS]
         col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half)
         vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=[0.82, 0.74, 0.6, 1.0])
         self.table_id = pb.createMultiBody(0.0, col, vis, basePosition=[cx, cy, -half[2]])
         pb.changeDynamics(self.table_id, -1, lateralFriction=self.coeffs.table, restitution=0.0)
+        floor = pb.createCollisionShape(pb.GEOM_PLANE)
+        floor_vis = pb.createVisualShape(pb.GEOM_PLANE, rgbaColor=[0.35, 0.35, 0.38, 1.0])
+        self.floor_id = pb.createMultiBody(0.0, floor, floor_vis, basePosition=[0.0, 0.0, -TABLE_HEIGHT])
         urdf = self._tmp / "ur5_rod.urdf"
         urdf.write_text(ur5.urdf_text(ur5.RodSpec(self.tabletop.rod_diameter, self.tabletop.rod_length)))
         base = self.T_world_base
@@ -129,7 +136,6 @@ class SimWorld:
             self.body_ids[b.name] = bodies.create_body(pb, b, self.coeffs, _COLOURS[b.kind], self._tmp)
         self.marker_ids: dict[int, int] = {}  # ArUco id -> pybullet body of its textured quad
         self.marker_size: dict[int, float] = {}
-        tt = self.tabletop
         for tag, mid, size in [("body", b.marker_id, tt.body_marker_size) for b in s.bodies] + \
                 [("ref", tt.reference_id, tt.reference_size)]:
             png, obj = markers.write_marker_files(self._tmp, mid, size, tag, tt.dictionary)

@@ -126,3 +126,29 @@ def test_friction_coefficients_multiply_to_the_scene_pairs(worlds):
     w.advance(0.1)
     v1 = w.pb.getBaseVelocity(uid)[0][1]
     assert (v0 - v1) / 0.1 == pytest.approx(scene.friction.object_table * 9.81, rel=0.1)
+
+
+@pytest.mark.parametrize("table_y_max", [0.80, 0.20])
+def test_a_body_pushed_past_the_table_edge_falls_to_the_floor(worlds, table_y_max):
+    """The sim's table top ends where ``tabletop.yaml``'s ``world.table`` says: the target pushed 0.25 m along +y
+    stays on the shipped table (to y = 0.80) and falls to the floor from one that ends at y = 0.20."""
+    import dataclasses
+
+    from ca3p_msgs_py.tabletop import load_tabletop
+    from ca3p_sim.world import TABLE_HEIGHT
+
+    tabletop = dataclasses.replace(load_tabletop(), table_y=(-0.35, table_y_max))
+    scene = scene_with("paper_scene0")
+    w = worlds(scene, tabletop=tabletop)
+    uid = w.body_ids["target"]
+    z0 = w.pb.getBasePositionAndOrientation(uid)[0][2]
+    w.move_rod_to((0.25, 0.05 - 0.035 - ROD_RADIUS - 0.003, TIP_Z))
+    w.set_pusher_velocity((0.0, 0.1, 0.0))
+    w.advance(2.5)
+    w.set_pusher_velocity((0.0, 0.0, 0.0))
+    w.advance(1.0)
+    z = w.pb.getBasePositionAndOrientation(uid)[0][2]
+    if table_y_max > 0.5:
+        assert z == pytest.approx(z0, abs=2e-3) and w.body_poses()["target"][1] > 0.25
+    else:
+        assert -TABLE_HEIGHT < z < -TABLE_HEIGHT + 0.1  # fell off and lies on the floor
