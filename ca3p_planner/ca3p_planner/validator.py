@@ -22,7 +22,10 @@ Violation kinds (stable strings; ``step`` is the index of the step whose input o
 - ``rod_collision``: the rod disc (r from ``tabletop.yaml``) overlaps an obstacle by > 1e-4 m (same sampling).
 - ``overlap``: a movable obstacle overlaps a fixed one by > 1e-4 m, or two bodies that may both move (target
   and movable obstacle, two movable obstacles) by > 3e-4 m (``ca3p_msgs_py.tolerances``; same sampling).
-- ``workspace``: the target footprint or the rod disc leaves the workspace.
+- ``workspace``: the target footprint or the rod disc leaves the workspace; where the scene sets
+  ``workspace.keep_obstacles_inside``, also a moved movable obstacle's footprint (at a step).
+- ``off_table``: a moved movable obstacle's footprint passes the table's edge at a step (``world.table`` of
+  ``tabletop.yaml``; the message names the obstacle and the edge).
 - ``bad_rod``: ``rod`` is more than 1e-6 m from contact point - r n of face/offset/pose.
 - ``obstacle_jump``: an obstacle's pose changes (> 1e-4 m or 1e-3 rad) between steps although it was
   neither in contact (gap < 0.002 m at the start, or overlap along the target's swept free motion) in
@@ -64,6 +67,7 @@ from pathlib import Path
 from ca3p_msgs_py.plan import PLAN_FORMAT, Plan
 from ca3p_msgs_py.scene import Scene
 from ca3p_msgs_py.scene_io import load_scene
+from ca3p_msgs_py.tabletop import Tabletop
 from ca3p_msgs_py.tolerances import START_OVERLAP
 
 from .validation.checks import PlanChecker, Violation
@@ -142,10 +146,11 @@ def _structure_problems(d: dict, scene: Scene) -> tuple[list[Violation], Plan | 
 
 
 def validate_plan(plan: Plan | dict, scene: Scene, switch_in_contact: bool = True,
-                  start_overlap: float = START_OVERLAP) -> ValidationReport:
+                  start_overlap: float = START_OVERLAP, tabletop: Tabletop | None = None) -> ValidationReport:
     """Check ``plan`` against ``scene`` with the independent step model; never raises on a bad plan.
     ``switch_in_contact=False``: face switches while the target touches an obstacle are violations.
-    ``start_overlap`` (m): how far the plan may start from a scene target that overlaps a fixed obstacle."""
+    ``start_overlap`` (m): how far the plan may start from a scene target that overlaps a fixed obstacle.
+    ``tabletop``: whose table the obstacles must stay on (default the active ``tabletop.yaml``)."""
     d = plan.to_dict() if isinstance(plan, Plan) else plan
     problems, parsed = _structure_problems(d, scene)
     info = {"scene": str(d.get("scene", "")) if isinstance(d, dict) else "",
@@ -153,7 +158,8 @@ def validate_plan(plan: Plan | dict, scene: Scene, switch_in_contact: bool = Tru
             "steps": len(parsed.steps) if parsed else 0}
     if parsed is None:
         return _report(problems, **info)
-    return _report(PlanChecker(parsed, scene, switch_in_contact, start_overlap).run(), **info)
+    table = None if tabletop is None else (tabletop.table_x, tabletop.table_y)
+    return _report(PlanChecker(parsed, scene, switch_in_contact, start_overlap, table).run(), **info)
 
 
 def validate_file(plan_path: str | Path, scene: Scene | str | Path, switch_in_contact: bool = True) -> ValidationReport:

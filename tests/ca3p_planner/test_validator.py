@@ -470,3 +470,32 @@ def test_overlap_tolerance_depends_on_whether_a_body_is_fixed(depth, fixed, acce
     if not accepted:
         assert report.kinds == {"overlap"}
         assert f"'lower' and 'upper' overlap by {depth * 1000:.2f} mm" in report.violations[0].message
+
+
+def test_an_obstacle_pushed_past_the_table_edge_is_off_table():
+    """The head-on push carries the box to y = 0.53 (its far face): on the shipped table (to y = 0.80) the plan is
+    valid; on a table that ends at y = 0.45 it is ``off_table`` from the step where the box passes the edge."""
+    import dataclasses
+
+    from ca3p_msgs_py.tabletop import load_tabletop
+
+    sc, plan = head_on_case(25)
+    assert v.validate_plan(plan, sc).ok
+    short = dataclasses.replace(load_tabletop(), table_y=(-0.35, 0.45))
+    report = v.validate_plan(plan, sc, tabletop=short)
+    assert report.kinds == {"off_table"}, report.summary()
+    (bad,) = report.violations  # once per obstacle
+    assert bad.step == 20  # the box's far face reaches 0.155 + 20 x 0.015 = 0.455 m
+    assert bad.message == ("movable obstacle 'box' is pushed past the table's y max edge (y = 0.45 m): its footprint "
+                           "reaches y = 0.4550 m")
+
+
+def test_an_obstacle_pushed_out_of_a_workspace_that_keeps_obstacles_inside():
+    d = scene_dict([("box", (A, B), (0.25, 0.05 + A, math.pi / 2), True)], goal=(0.25, 0.05 + 25 * 0.015, math.pi / 2))
+    d["workspace"]["keep_obstacles_inside"] = True
+    sc = scene_from_dict(d, name="headon")
+    _, plan = head_on_case(25)
+    report = v.validate_plan(plan, sc)
+    assert report.kinds == {"workspace"}, report.summary()
+    (bad,) = report.violations
+    assert bad.step == 24 and "'box'" in bad.message and "workspace's y max edge (y = 0.5 m)" in bad.message

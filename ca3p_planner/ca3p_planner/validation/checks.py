@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from ca3p_msgs_py.tabletop import active_tabletop
 from ca3p_msgs_py.tolerances import FIXED_OVERLAP, ROD_OVERLAP, START_OVERLAP, pair_overlap
 
 from . import geometry as g
@@ -42,8 +43,15 @@ class Violation:
 class PlanChecker:
     """Runs every check of a structurally sound plan (``ca3p_msgs_py.plan.Plan``) against ``scene``."""
 
-    def __init__(self, plan, scene, switch_in_contact: bool = True, start_overlap: float = START_OVERLAP):
+    def __init__(self, plan, scene, switch_in_contact: bool = True, start_overlap: float = START_OVERLAP,
+                 table=None):
+        """``table`` ``((x_min, x_max), (y_min, y_max))`` (m, world): the table top no movable obstacle may be pushed
+        past (default: the active ``tabletop.yaml``'s ``world.table``)."""
         self.plan, self.scene = plan, scene
+        if table is None:
+            tabletop = active_tabletop()
+            table = (tabletop.table_x, tabletop.table_y)
+        self.table = tuple(tuple(float(v) for v in axis) for axis in table)
         self.switch_in_contact = bool(switch_in_contact)
         self.start_overlap = float(start_overlap)
         self.steps = plan.steps
@@ -83,6 +91,7 @@ class PlanChecker:
         for k in range(n):
             self.check_input(k, last=k == n - 1)
             self.check_poses(k)
+            self.check_obstacle_bounds(k)
             if k + 1 < n:
                 self.check_sequence(k)
                 self.check_physics(k)
@@ -233,6 +242,27 @@ class PlanChecker:
                     self.add(k, "overlap", f"{self.bodies[i].name!r} and {self.bodies[j].name!r} overlap by "
                              f"{depth * 1000:.2f} mm {where}", key=(i, j))
 
+    def check_obstacle_bounds(self, k: int) -> None:
+        """A movable obstacle moved from its scene pose must keep its footprint on the table (``off_table``) and,
+        where the scene keeps obstacles inside, in the workspace (``workspace``); reported once per obstacle."""
+        bounds = [("off_table", "table", self.table)]
+        if self.scene.keep_obstacles_inside:
+            bounds.append(("workspace", "workspace", (self.scene.workspace_x, self.scene.workspace_y)))
+        poses = self.poses_at(k)
+        for i, (body, b_scene) in enumerate(zip(self.bodies[1:], self.scene.obstacles, strict=True), start=1):
+            if body.fixed or pose_error(poses[i], b_scene.pose) == (0.0, 0.0):
+                continue
+            poly = body.polygon(poses[i])
+            for kind, what, box in bounds:
+                if (kind, body.name) in self._seen:
+                    continue
+                edge = _edge_passed(poly, box)
+                if edge is not None:
+                    self._seen.add((kind, body.name))
+                    axis, side, limit, reach = edge
+                    self.add(k, kind, f"movable obstacle {body.name!r} is pushed past the {what}'s {axis} {side} edge "
+                             f"({axis} = {limit:g} m): its footprint reaches {axis} = {reach:.4f} m")
+
     # -- physics ------------------------------------------------------------------------------------------------
     def check_physics(self, k: int) -> None:
         start, end = self.poses_at(k), self.poses_at(k + 1)
@@ -283,3 +313,15 @@ class PlanChecker:
                 if g.polygon_distance(pi, pj) < CONTACT_GAP:
                     return True
         return False
+
+
+def _edge_passed(poly: np.ndarray, box) -> tuple[str, str, float, float] | None:
+    """The first edge of ``box`` ``((x_min, x_max), (y_min, y_max))`` that the footprint ``poly`` (K, 2) passes by
+    more than :data:`EXACT`: ``(axis, 'min' | 'max', edge, the footprint's furthest coordinate)``, else None."""
+    for a, axis in enumerate("xy"):
+        lo, hi = box[a]
+        if poly[:, a].min() < lo - EXACT:
+            return axis, "min", float(lo), float(poly[:, a].min())
+        if poly[:, a].max() > hi + EXACT:
+            return axis, "max", float(hi), float(poly[:, a].max())
+    return None
