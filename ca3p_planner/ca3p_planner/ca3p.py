@@ -105,7 +105,7 @@ class CA3P:
         self.problem, self.options = problem, options
         self.t0 = time.perf_counter() if t0 is None else t0
         scene = problem.scene
-        self.model = InteractionModel(scene, two_way=two_way)
+        self.model = InteractionModel(scene, two_way=two_way, obstacle_bounds=problem.obstacle_bounds)
         self.body = PushedBody.target_of(scene)
         self.reach = ReachableSets(self.body)
         self.steer = FlatSteer(self.body)

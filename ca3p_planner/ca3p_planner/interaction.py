@@ -9,7 +9,8 @@ Implements docs/step_model.md steps 1-4 on a :class:`~ca3p_msgs_py.scene.Scene`:
 3. the quasi-static LCP over all contacts (:mod:`ca3p_planner.contact_lcp`), two-way (CA3P: the target
    is unknown, the pusher's velocity prescribed) or one-way (CA3P-s: the target keeps its free motion);
 4. obstacles left overlapping the target are pushed out along the minimum translation, then the step is
-   rejected on a fixed contact, a rod collision, an overlap between bodies or leaving the workspace.
+   rejected on a fixed contact, a rod collision, an overlap between bodies, the target or rod leaving the
+   workspace, or a moved obstacle leaving its bounds (the table; the workspace too where the scene says so).
 
 Poses are scene body-frame poses ``(x, y, theta)`` in ``world`` (m, rad); obstacle arrays follow the
 scene's obstacle order (fixed obstacles included; they never move).
@@ -23,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from ca3p_msgs_py.mechanics import ROD_RADIUS, STEP_TIME, SUBSTEPS, PushedBody
 from ca3p_msgs_py.scene import FIXED, Scene
+from ca3p_msgs_py.tabletop import active_tabletop
 from ca3p_msgs_py.tolerances import BODY_OVERLAP, FIXED_OVERLAP, ROD_OVERLAP
 
 from . import collision as col
@@ -45,8 +47,9 @@ LCP_TOLERANCE = 1e-8
 class StepOutcome:
     """The result of one step. ``reason`` is ``None`` when ``ok``, else one of ``'fixed_contact'``,
     ``'rod_collision'``, ``'overlap'``, ``'workspace'``, ``'contact_offset'`` (the contact left the
-    face's allowed range), ``'lcp_failed'`` (no LCP solution; ``'fixed_contact'`` when a fixed body takes
-    part: a jam). Poses are the predicted ones even for a rejected step (the free motion after a jam).
+    face's allowed range), ``'obstacle_bounds'`` (a moved obstacle's footprint left the table, or the workspace
+    where the scene keeps obstacles inside), ``'lcp_failed'`` (no LCP solution; ``'fixed_contact'`` when a fixed
+    body takes part: a jam). Poses are the predicted ones even for a rejected step (the free motion after a jam).
     ``n_contacts`` counts body-body contact points (not the pusher) in the LCP; ``target_contacted``
     is True when a target-obstacle pair was active. ``contact_arrays`` holds the LCP's contacts as the step
     kernel returns them (body ids ``a``, ``b`` (nc,), world ``points`` and ``normals`` (nc, 2), ``gaps`` (nc,)
@@ -78,9 +81,12 @@ class StepOutcome:
 class InteractionModel:
     """Step model of a scene (docs/step_model.md). ``two_way=False`` gives the CA3P-s coupling."""
 
-    def __init__(self, scene: Scene, two_way: bool = True):
+    def __init__(self, scene: Scene, two_way: bool = True, obstacle_bounds=None):
         """Obstacle-obstacle pairs are active by their gap at the start of a step only, as in the spec and the
-        validator. The kernels' arrays (:mod:`ca3p_planner.kernels.interaction_checks`) are built here, once."""
+        validator. The kernels' arrays (:mod:`ca3p_planner.kernels.interaction_checks`) are built here, once.
+        ``obstacle_bounds`` ``(x_min, x_max, y_min, y_max)`` (m): a step that takes a movable obstacle's footprint
+        out of it is rejected (``'obstacle_bounds'``); default the active tabletop's
+        (:meth:`ca3p_msgs_py.tabletop.Tabletop.obstacle_bounds`; a planning problem carries it)."""
         self.scene = scene
         self.two_way = bool(two_way)
         mt = scene.target.mass
@@ -105,6 +111,8 @@ class InteractionModel:
         self._fixed = self.fixed.astype(np.int64)
         self._obs_A = _c(np.array([o.A for o in self.obstacles]).reshape(m, 3, 3))
         self._limits = tuple(float(v) for v in (*scene.workspace_x, *scene.workspace_y))
+        bounds = active_tabletop().obstacle_bounds(scene) if obstacle_bounds is None else obstacle_bounds
+        self.obstacle_bounds = _c(np.array(bounds, float).reshape(4))
         tolerances = {"touch_gap": TOUCH_GAP, "fixed": FIXED_TOLERANCE, "rod": ROD_TOLERANCE,
                       "overlap": OVERLAP_TOLERANCE, "lcp": LCP_TOLERANCE}
         self._tolerances = tuple(float(tolerances[name]) for name in kis.TOLERANCE_NAMES)
@@ -179,7 +187,8 @@ class InteractionModel:
          *contacts) = kis.step(tp, op, face, s, f_n, f_t, slide_rate, dt, SUBSTEPS, self.two_way, self._tverts,
                                self._tcentroid, self._tradius, self._faces, self._tA, self._scale, self._c2,
                                self._verts, self._centroids, self._radii, self._fixed, self._obs_A, self._limits,
-                               self.mu_ps, self.mu_so, float(ROD_RADIUS), self._tolerances, *self._rollout_body)
+                               self.obstacle_bounds, self.mu_ps, self.mu_so, float(ROD_RADIUS), self._tolerances,
+                               *self._rollout_body)
         return StepOutcome(reason == kic.REASON_OK, kic.REASONS[reason], target, new_s, new_op, moved, n_contacts,
                            touched, residual, METHODS[method] if method >= 0 else None,
                            tuple(contacts) if len(contacts[0]) else (), force if has_force else None)

@@ -18,6 +18,7 @@ from ca3p_msgs_py.errors import PlanCode, PlanningError
 from ca3p_msgs_py.geometry import penetration_depth
 from ca3p_msgs_py.scene import FIXED, Scene, Tolerance
 from ca3p_msgs_py.scene_io import target_placement_problem
+from ca3p_msgs_py.tabletop import Tabletop, active_tabletop
 from ca3p_msgs_py.tolerances import FIXED_OVERLAP, START_OVERLAP
 
 from .collision import pad_polygons, sat_penetration
@@ -90,6 +91,10 @@ class PlanningProblem:
     tolerance: Tolerance = field(default=None)  # type: ignore[assignment]
     #: how the requested start was moved out of fixed obstacles (None: planned from it as asked)
     resolution: StartResolution | None = None
+    #: ``(x_min, x_max, y_min, y_max)`` (m, world) a movable obstacle's footprint must stay in: the table of the
+    #: active ``tabletop.yaml``, and the workspace where the scene keeps obstacles inside
+    #: (:meth:`ca3p_msgs_py.tabletop.Tabletop.obstacle_bounds`; :func:`make_problem` fills it)
+    obstacle_bounds: tuple[float, float, float, float] | None = None
 
     def goal_reached(self, pose) -> bool:
         """True when ``pose`` lies within the goal tolerance (angle wrapped)."""
@@ -171,8 +176,11 @@ def _as_pose(value, what: str, code: PlanCode) -> tuple[float, float, float]:
 
 
 def make_problem(scene: Scene, start=None, goal=None, tolerance: Tolerance | None = None,
-                 start_overlap_tolerance: float = START_OVERLAP) -> PlanningProblem:
+                 start_overlap_tolerance: float = START_OVERLAP, tabletop: Tabletop | None = None) -> PlanningProblem:
     """Build and check a planning problem; ``start``/``goal`` default to the scene's target and goal poses.
+
+    ``tabletop`` (default: the active file, :func:`~ca3p_msgs_py.tabletop.active_tabletop`) gives the table's
+    extent, past which no step pushes a movable obstacle (the problem's ``obstacle_bounds``).
 
     A start up to ``start_overlap_tolerance`` m inside fixed obstacles is resolved to the nearest pose clear of
     them (:func:`resolve_start`; the problem's ``start`` is that pose, its ``resolution`` says how it moved).
@@ -203,4 +211,6 @@ def make_problem(scene: Scene, start=None, goal=None, tolerance: Tolerance | Non
         raise PlanningError(PlanCode.INVALID_GOAL, f"goal tolerance must be positive, got {tol}")
     # the planners work on the scene with the target at the start
     scene = scene.with_poses({scene.target.name: start}).with_goal_pose(goal)
-    return PlanningProblem(scene=scene, start=start, goal=goal, tolerance=tol, resolution=resolution)
+    bounds = (tabletop or active_tabletop()).obstacle_bounds(scene)
+    return PlanningProblem(scene=scene, start=start, goal=goal, tolerance=tol, resolution=resolution,
+                           obstacle_bounds=bounds)

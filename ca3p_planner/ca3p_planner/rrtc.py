@@ -49,7 +49,7 @@ class RRTc:
         self.problem, self.options = problem, options
         self.t0 = time.perf_counter() if t0 is None else t0
         scene = problem.scene
-        self.model = InteractionModel(scene, two_way=True)
+        self.model = InteractionModel(scene, two_way=True, obstacle_bounds=problem.obstacle_bounds)
         self.body = PushedBody.target_of(scene)
         self.steer = FlatSteer(self.body)
         self.checker = PathChecker(scene, self.body)

@@ -252,3 +252,20 @@ def test_step_outcome_contacts_are_built_from_the_arrays():
     lone = InteractionModel(_edge_scenes()[2])  # its one box is far from the target
     free = lone.step(tp, lone.initial_obstacle_poses(), 0, 0.0, 0.2, 0.0, 0.0)
     assert free.contacts == [] and free.contact_arrays == () and free.pusher_force is None
+
+
+@pytest.mark.parametrize("two_way", [True, False])
+def test_steps_match_reference_with_tight_obstacle_bounds(two_way):
+    """Bounds 0.1 m inside the paper workspace, so that pushed obstacles leave them: ``obstacle_bounds`` rejections
+    agree with the reference's, as do the other outcomes."""
+    rng = np.random.default_rng(15 if two_way else 16)
+    bounds = (0.1, 0.4, 0.1, 0.4)
+    reasons = Counter()
+    for scene in [*(load_scene(n) for n in SCENES), *_hand_scenes()]:
+        model = InteractionModel(scene, two_way, obstacle_bounds=bounds)
+        ref = ref_interaction.InteractionModel(scene, two_way, obstacle_bounds=bounds)
+        for args in _cases(scene, rng, 40):
+            got, want = model.step(*args), ref.step(*args)
+            _same_outcome(got, want)
+            reasons[want.reason] += 1
+    assert reasons["obstacle_bounds"] >= 5 and reasons[None] >= 5, reasons

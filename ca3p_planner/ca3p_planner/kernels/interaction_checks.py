@@ -10,7 +10,9 @@ World frame, metres, radians. The model's arrays, precomputed once per scene by
   the largest allowed ``|s|`` (m);
 - the obstacles in scene order: ``verts`` (M, K2, 2) padded vertices in their body frames, ``centroids``
   (M, 2), ``radii`` (M,) bounding circles, ``fixed`` (M,) int64 (1: fixed);
-- ``limits`` ``(x_min, x_max, y_min, y_max)`` the workspace (m), ``rod_radius`` (m).
+- ``limits`` ``(x_min, x_max, y_min, y_max)`` the workspace (m), ``rod_radius`` (m);
+- ``bounds`` (4,) ``(x_min, x_max, y_min, y_max)`` (m) where a movable obstacle's footprint must stay (the table,
+  or the table and the workspace: :meth:`ca3p_msgs_py.tabletop.Tabletop.obstacle_bounds`).
 
 Poses are scene body-frame poses ``(x, y, theta)``: ``tp`` (3,) the target's, ``op`` (M, 3) the obstacles'.
 Reason codes are the ``REASON_*`` constants (:data:`REASONS` names them). Arithmetic follows the numpy code
@@ -35,9 +37,11 @@ from .polygons import (
     transform_stack,
 )
 
-REASON_OK, REASON_FIXED, REASON_ROD, REASON_OVERLAP, REASON_WORKSPACE, REASON_OFFSET, REASON_LCP = range(7)
+(REASON_OK, REASON_FIXED, REASON_ROD, REASON_OVERLAP, REASON_WORKSPACE, REASON_OFFSET, REASON_LCP,
+ REASON_OBSTACLE_BOUNDS) = range(8)
 #: :class:`~ca3p_planner.interaction.StepOutcome` ``reason`` by code.
-REASONS = (None, "fixed_contact", "rod_collision", "overlap", "workspace", "contact_offset", "lcp_failed")
+REASONS = (None, "fixed_contact", "rod_collision", "overlap", "workspace", "contact_offset", "lcp_failed",
+           "obstacle_bounds")
 #: Slack (m) of the workspace test on polygon vertices, as :func:`ca3p_msgs_py.geometry.point_in_box`'s EPS.
 WORKSPACE_EPS = 1e-9
 
@@ -230,6 +234,19 @@ def overlap_problem(new_op, moved, verts, centroids, radii, fixed, fixed_toleran
                 limit = fixed_tolerance if fixed[k] else overlap_tolerance
                 if sat_depth_pair(polys[j], polys[k]) > limit:
                     return True
+    return False
+
+
+@njit(cache=True)
+def outside_bounds(new_op, moved, verts, bounds) -> bool:
+    """True when an obstacle with ``moved[j]`` has a footprint vertex at ``new_op`` outside ``bounds`` (4,)
+    ``(x_min, x_max, y_min, y_max)`` (m; with :data:`WORKSPACE_EPS`)."""
+    poly = np.empty(verts.shape[1:])
+    for j in range(new_op.shape[0]):
+        if moved[j]:
+            transform_into(verts[j], new_op[j, 0], new_op[j, 1], new_op[j, 2], poly)
+            if not in_workspace(poly, bounds):
+                return True
     return False
 
 

@@ -27,6 +27,7 @@ from .contact_lcp import solve_contacts
 from .interaction_checks import (
     REASON_FIXED,
     REASON_LCP,
+    REASON_OBSTACLE_BOUNDS,
     REASON_OFFSET,
     REASON_OK,
     REASON_OVERLAP,
@@ -37,6 +38,7 @@ from .interaction_checks import (
     centroid_pose,
     in_workspace,
     near,
+    outside_bounds,
     overlap_problem,
     push_out,
     rod_checks,
@@ -149,14 +151,15 @@ def _chain(op, polys, centres, radii, centroids, fixed, active, n_active: int, t
 @njit(cache=True)
 def step(tp, op, face: int, s: float, f_n: float, f_t: float, slide_rate: float, dt: float, substeps: int,
          two_way: bool, tverts, tcentroid, tradius: float, faces, tA, scale: float, c2: float, verts, centroids,
-         radii, fixed, obs_A, limits, mu_ps: float, mu_so: float, rod_radius: float, tolerances, mid, tan,
+         radii, fixed, obs_A, limits, bounds, mu_ps: float, mu_so: float, rod_radius: float, tolerances, mid, tan,
          inv_c2: float):
     """One step of the interaction model from the target at ``tp`` (3,) and the obstacles at ``op`` (M, 3),
     pushed on ``face`` at offset ``s`` (m) with the normalised force ``(f_n, f_t)`` (m/s) and ``slide_rate``
     (m/s) for ``dt`` (s). The target's free motion is rolled out first with ``substeps`` Euler sub-steps
     (:func:`ca3p_msgs_py.mechanics_kernels.euler_rollout`, the target given to it as ``mid``, ``tan`` (F, 2),
     ``tcentroid``, ``scale`` and ``inv_c2`` = 1 / c^2); ``two_way`` the CA3P coupling (else CA3P-s);
-    ``tolerances`` as :data:`TOLERANCE_NAMES`.
+    ``tolerances`` as :data:`TOLERANCE_NAMES`; ``bounds`` (4,) the box a moved obstacle's footprint must stay in
+    (``REASON_OBSTACLE_BOUNDS`` when one leaves it).
 
     Returns ``(reason, target_pose (3,), contact_offset, obstacle_poses (M, 3), moved (M,) bool, n_contacts,
     target_contacted, residual, method, pusher_force (2,), has_pusher_force, a (nc,), b (nc,), points (nc, 2),
@@ -309,6 +312,8 @@ def step(tp, op, face: int, s: float, f_n: float, f_t: float, slide_rate: float,
     if reason == REASON_OK and moved.any():
         if overlap_problem(new_op, moved, verts, centroids, radii, fixed, fixed_tol, overlap_tol):
             reason = REASON_OVERLAP
+        elif outside_bounds(new_op, moved, verts, bounds):
+            reason = REASON_OBSTACLE_BOUNDS
     return (reason, target, new_s, new_op, moved, *_counts(ca, cb, nc), residual, method, force, has_force,
             ca[:nc].copy(), cb[:nc].copy(), cp[:nc].copy(), cn[:nc].copy(), cg[:nc].copy(), cmu[:nc].copy())
 
@@ -325,5 +330,6 @@ def warm_up() -> None:
     op = np.array([[0.0205, 0.0, 0.0], [0.041, 0.0, 0.0]])
     for two_way in (True, False):
         step(np.zeros(3), op, 0, 0.0, 0.1, 0.0, 0.0, 0.05, 5, two_way, box, np.zeros(2), 0.015, faces, tA, 1.0,
-             1e-4, verts, centroids, radii, np.zeros(2, np.int64), np.stack([tA, tA]), (-1.0, 1.0, -1.0, 1.0), 0.3,
-             0.3, 0.005, (0.002, 1e-4, 1e-4, 1e-4, 1e-8), faces[:, :2].copy(), faces[:, 2:4].copy(), 1e4)
+             1e-4, verts, centroids, radii, np.zeros(2, np.int64), np.stack([tA, tA]), (-1.0, 1.0, -1.0, 1.0),
+             np.array([-2.0, 2.0, -2.0, 2.0]), 0.3, 0.3, 0.005, (0.002, 1e-4, 1e-4, 1e-4, 1e-8), faces[:, :2].copy(),
+             faces[:, 2:4].copy(), 1e4)

@@ -21,8 +21,10 @@ from dataclasses import dataclass, field
 
 import collision_numpy as col
 import numpy as np
+from ca3p_msgs_py.geometry import point_in_box
 from ca3p_msgs_py.mechanics import ROD_RADIUS, STEP_TIME, PushedBody
 from ca3p_msgs_py.scene import FIXED, Scene
+from ca3p_msgs_py.tabletop import active_tabletop
 from ca3p_msgs_py.tolerances import BODY_OVERLAP, FIXED_OVERLAP, ROD_OVERLAP
 from contact_lcp import PUSHER, TARGET, BodyState, Contact, solve_contacts
 
@@ -40,8 +42,9 @@ LCP_TOLERANCE = 1e-8
 class StepOutcome:
     """The result of one step. ``reason`` is ``None`` when ``ok``, else one of ``'fixed_contact'``,
     ``'rod_collision'``, ``'overlap'``, ``'workspace'``, ``'contact_offset'`` (the contact left the
-    face's allowed range), ``'lcp_failed'`` (no LCP solution; ``'fixed_contact'`` when a fixed body takes
-    part: a jam). Poses are the predicted ones even for a rejected step (the free motion after a jam).
+    face's allowed range), ``'obstacle_bounds'`` (a moved obstacle's footprint left its bounds), ``'lcp_failed'``
+    (no LCP solution; ``'fixed_contact'`` when a fixed body takes part: a jam). Poses are the predicted ones even
+    for a rejected step (the free motion after a jam).
     ``n_contacts`` counts body-body contact points (not the pusher) in the LCP; ``target_contacted``
     is True when a target-obstacle pair was active."""
 
@@ -62,9 +65,10 @@ class StepOutcome:
 class InteractionModel:
     """Step model of a scene (docs/step_model.md). ``two_way=False`` gives the CA3P-s coupling."""
 
-    def __init__(self, scene: Scene, two_way: bool = True):
+    def __init__(self, scene: Scene, two_way: bool = True, obstacle_bounds=None):
         """Obstacle-obstacle pairs are active by their gap at the start of a step only, as in the spec and the
-        validator."""
+        validator. ``obstacle_bounds`` ``(x_min, x_max, y_min, y_max)`` (m): where a moved obstacle's footprint must
+        stay (default the active tabletop's)."""
         self.scene = scene
         self.two_way = bool(two_way)
         mt = scene.target.mass
@@ -83,6 +87,8 @@ class InteractionModel:
         self._xlim = scene.workspace_x
         self._centres_key, self._centres = None, None
         self._ylim = scene.workspace_y
+        bounds = active_tabletop().obstacle_bounds(scene) if obstacle_bounds is None else obstacle_bounds
+        self._bounds = tuple(float(v) for v in bounds)
 
     # -- geometry helpers ------------------------------------------------------------------------
     def initial_obstacle_poses(self) -> np.ndarray:
@@ -330,6 +336,11 @@ class InteractionModel:
         moved = np.any(np.abs(new_op - op) > 1e-12, axis=1)
         if reason is None and np.any(moved):
             reason = self._overlap_problem(new_op, np.flatnonzero(moved))
+        if reason is None and np.any(moved):
+            x0, x1, y0, y1 = self._bounds
+            polys = self._polygons(new_op, np.flatnonzero(moved))
+            if not np.all(point_in_box(polys.reshape(-1, 2), (x0, x1), (y0, y1))):
+                reason = "obstacle_bounds"
         return self._outcome(reason is None, reason, target_pose, new_s, op, new_op, contacts, sol)
 
     def _overlap_problem(self, poses, moved) -> str | None:
