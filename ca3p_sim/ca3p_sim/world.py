@@ -43,6 +43,7 @@ TIP_ERROR_CAP = 0.01  # m: the tip reference never runs further than this ahead 
 PUSH_TIP_Z = 0.02
 TABLE_THICKNESS = 0.1  # m: the table top's slab (its top face at z = 0)
 TABLE_HEIGHT = 0.75  # m: the floor lies this far below the table top, where a body pushed off the table lands
+FLOOR_HALF = 3.0  # m: half the floor's side, large enough that its edges stay out of the camera view
 _SEG_LINK_SHIFT = 24
 _EGL_OWNER: int | None = None  # the SimWorld (id) holding this process's EGL plugin
 
@@ -114,9 +115,10 @@ class SimWorld:
         vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=[0.82, 0.74, 0.6, 1.0])
         self.table_id = pb.createMultiBody(0.0, col, vis, basePosition=[cx, cy, -half[2]])
         pb.changeDynamics(self.table_id, -1, lateralFriction=self.coeffs.table, restitution=0.0)
-        floor = pb.createCollisionShape(pb.GEOM_PLANE)
-        floor_vis = pb.createVisualShape(pb.GEOM_PLANE, rgbaColor=[0.35, 0.35, 0.38, 1.0])
-        self.floor_id = pb.createMultiBody(0.0, floor, floor_vis, basePosition=[0.0, 0.0, -TABLE_HEIGHT])
+        floor = [FLOOR_HALF, FLOOR_HALF, 0.01]  # a box: pybullet's renderers draw no visual plane
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=floor)
+        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=floor, rgbaColor=[0.35, 0.35, 0.38, 1.0])
+        self.floor_id = pb.createMultiBody(0.0, col, vis, basePosition=[cx, cy, -TABLE_HEIGHT - floor[2]])
         urdf = self._tmp / "ur5_rod.urdf"
         urdf.write_text(ur5.urdf_text(ur5.RodSpec(self.tabletop.rod_diameter, self.tabletop.rod_length)))
         base = self.T_world_base
