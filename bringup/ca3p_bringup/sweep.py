@@ -9,7 +9,14 @@ line as each run ends (:func:`progress_line`), then prints a table per scene: su
 with a pose), replans, face switches, obstacles moved (mean), and wall time per run (median); and the
 failures with their reason. It writes ``DIR/sweep.json`` (every run's key figures and the per-scene rows),
 ``DIR/sweep.md`` (the table) and ``DIR/sweep.png`` (success per scene and time-to-goal boxes,
-:func:`write_figure`). ``--tabulate`` only reads the ``summary.json`` files already in ``DIR`` (no run).
+:func:`~ca3p_bringup.sweep_figure.write_figure`). ``--tabulate`` only reads the ``summary.json`` files
+already in ``DIR`` (no run).
+
+``--scheduler tcp://HOST:PORT`` runs them on that Dask cluster's workers instead, a seed round (or, with
+``--order scene``, the whole sweep) at a time, each run on a private ROS domain with LOCALHOST discovery
+(:func:`run_isolated`: runs that share a worker's host must not hear each other, and domain reservations
+are per host); a run's folder is then written on its worker's machine (the same absolute path), and the
+record it returns carries everything the table needs. Every record says where it ran (``host``, ``worker``).
 
 Pure (no rclpy): the runs are subprocesses; the tabulation is :func:`scene_rows` / :func:`markdown`.
 """
@@ -30,6 +37,11 @@ import time
 from collections import Counter
 from dataclasses import asdict, dataclass
 from pathlib import Path
+
+from ca3p_msgs_py.cluster import ClusterError, where
+from ca3p_msgs_py.environment import BOOTSTRAP_GUARD
+
+from .sweep_figure import write_figure
 
 DEFAULT_SCENES = ["paper_scene0", "paper_scene1", "paper_scene2", "paper_scene3", "paper_scene4", "ur5_tabletop"]
 
@@ -57,6 +69,8 @@ class RunRecord:
     wall_time_s: float | None  # the sweep's wall clock for the whole bringup process (start-up included)
     recording_bytes: int | None
     detail: str = ""  # failed run: the last warning/error line of the node logs that explains it
+    host: str = ""  # where it ran: host name ("" when only tabulated)
+    worker: str = ""  # "local", or the Dask worker's address
 
 
 def failure_detail(summary: dict, reason: str) -> str:
@@ -124,16 +138,17 @@ def _stop(proc: subprocess.Popen) -> None:
 
 
 def run_one(scene: str, seed: int, out: Path, time_limit: float, run_timeout: float, extra: list[str],
-            stall_s: float = 0.0) -> RunRecord:
+            stall_s: float = 0.0, env: dict | None = None) -> RunRecord:
     """Run one bringup (its output goes to ``<run dir>/bringup.out``) and read its summary.
 
     The run is stopped (SIGINT) after ``run_timeout`` wall s, or when ``stall_s`` > 0 and the target has
     not moved for ``stall_s`` sim s outside planning (:func:`stalled_for`); both count as failures.
+    ``env`` (default ``os.environ``) is the bringup's environment, less the wheels' bootstrap guard.
     """
     d = run_dir(out, scene, seed)
     d.mkdir(parents=True, exist_ok=True)
     argv = bringup_command(scene, seed, d, time_limit, extra)
-    env = {k: v for k, v in os.environ.items() if k != "_ROS_WHEELS_BOOTSTRAP_COMPLETE"}
+    env = {k: v for k, v in (os.environ if env is None else env).items() if k != BOOTSTRAP_GUARD}
     t0 = time.monotonic()
     why = ""
     out_path = d / "bringup.out"
@@ -159,6 +174,16 @@ def run_one(scene: str, seed: int, out: Path, time_limit: float, run_timeout: fl
         rec.reason = why.split(":")[0]
         rec.message = f"{why} (stopped by the sweep; the bringup then said {said})"
     return rec
+
+
+def run_isolated(job: dict) -> RunRecord:
+    """:func:`run_one` (``job``: its keyword arguments) on a ROS domain reserved on this host and with LOCALHOST
+    discovery: how a Dask worker runs one, since other runs may share its host or use the same id on another."""
+    from ca3p_msgs_py.environment import reserve_domain_id
+
+    with reserve_domain_id() as domain:
+        env = domain.export(dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST"))
+        return run_one(**job, env=env)
 
 
 def _num(d: dict, key: str):
@@ -272,49 +297,6 @@ def progress_line(rec: RunRecord, done: int, total: int) -> str:
             f"(sim {_f(rec.sim_time_s, '.1f')} s, exit {rec.exit_code})")
 
 
-def write_figure(records: list[RunRecord], path: Path, order: list[str] | None = None) -> None:
-    """``sweep.png``: successes/runs per scene (bars) and time to goal (sim s) of the successful runs (boxes,
-    every run a dot); scenes in :func:`scene_rows` order."""
-    from ca3p_msgs_py.plotting import plt
-
-    rows = scene_rows(records, order)
-    names = [r["scene"] for r in rows]
-    fig, (ax_ok, ax_t) = plt.subplots(1, 2, figsize=(11, 4.2), dpi=110)
-    frac = [r["successes"] / r["runs"] for r in rows]
-    ax_ok.bar(range(len(rows)), frac, color=["#2ca02c" if f == 1 else "#d62728" for f in frac], alpha=0.7)
-    for i, r in enumerate(rows):
-        ax_ok.text(i, frac[i] + 0.02, f"{r['successes']}/{r['runs']}", ha="center", va="bottom", fontsize=8)
-    ax_ok.set_ylim(0, 1.15)
-    ax_ok.set_ylabel("runs that reached the goal (fraction)")
-    times = [[r.time_to_goal_s for r in records if r.scene == n and r.success and r.time_to_goal_s is not None]
-             for n in names]
-    with_t = [i for i, t in enumerate(times) if t]
-    if with_t:
-        bp = ax_t.boxplot([times[i] for i in with_t], positions=with_t, widths=0.6, patch_artist=True,
-                          manage_ticks=False)
-        for box in bp["boxes"]:
-            box.set_facecolor("#1f77b4")
-            box.set_alpha(0.5)
-        for i in with_t:
-            ax_t.plot([i] * len(times[i]), times[i], ".", color="k", ms=4)
-    for i, t in enumerate(times):
-        if not t:
-            ax_t.text(i, 0.5, "no success", ha="center", va="center", fontsize=8, color="#d62728",
-                      transform=ax_t.get_xaxis_transform())
-    ax_t.set_ylabel("time to goal (sim s, successful runs)")
-    ax_t.set_ylim(bottom=0)
-    for ax in (ax_ok, ax_t):
-        ax.set_xticks(range(len(names)))
-        ax.set_xticklabels([n.replace("paper_", "") for n in names], fontsize=8)
-        ax.set_xlim(-0.6, len(names) - 0.4)
-        ax.grid(alpha=0.3, axis="y")
-    fig.suptitle(f"closed-loop sweep: {sum(r['successes'] for r in rows)}/{len(records)} runs reached the goal",
-                 fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-
-
 def write_results(out: Path, records: list[RunRecord], meta: dict) -> str:
     """Write ``sweep.json``, ``sweep.md`` and (with any run) ``sweep.png`` in ``out``; returns the markdown."""
     rows = scene_rows(records, meta.get("scenes"))
@@ -344,6 +326,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--end-by", metavar="HH:MM", help="UTC time by which the sweep must end: with --order seed, a new "
                                                    "seed round starts only when the last round's wall time fits")
     p.add_argument("--tabulate", action="store_true", help="only tabulate the summaries already in --out")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="run on this Dask scheduler's workers, a seed round at a time (default: here, one by one)")
     p.add_argument("bringup_args", nargs=argparse.REMAINDER,
                    help="after --: more ca3p-bringup arguments (e.g. -- --param perception:publish_debug_image:=false)")
     return p
@@ -356,37 +340,74 @@ def _end_by(text: str) -> float:
     return float(calendar.timegm((now.tm_year, now.tm_mon, now.tm_mday, int(hh), int(mm), 0)))
 
 
+def rounds(pairs: list[tuple[str, int]], order: str) -> list[list[tuple[str, int]]]:
+    """``pairs`` in rounds: with ``order`` "seed" one round per seed (in order), else one round of all."""
+    if order != "seed":
+        return [pairs]
+    seeds = list(dict.fromkeys(n for _, n in pairs))
+    return [[p for p in pairs if p[1] == n] for n in seeds]
+
+
+def _run_round(client, jobs: list[dict], done: int, total: int):
+    """``(where, RunRecord)`` for each job as it ends: on the Dask cluster (``client``), else here one by one
+    (``done`` of ``total`` runs ended before this round)."""
+    if client is not None:
+        from ca3p_msgs_py.cluster import map_unordered
+
+        print(f"[sweep] {len(jobs)} runs submitted to {client.scheduler.address}", flush=True)
+        yield from map_unordered(client, run_isolated, jobs)
+        return
+    for i, job in enumerate(jobs, done + 1):
+        print(f"[sweep] {i}/{total} starting: {job['scene']} seed {job['seed']}", flush=True)
+        yield where(), run_one(**job)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     extra = [a for a in args.bringup_args if a != "--"]
-    out = Path(args.out)
+    out = Path(args.out).absolute()  # a Dask worker writes its runs' folders at the same path on its machine
     pairs = ([(s, n) for n in args.seeds for s in args.scenes] if args.order == "seed"
              else [(s, n) for s in args.scenes for n in args.seeds])
     meta = {"scenes": args.scenes, "seeds": args.seeds, "time_limit_s": args.time_limit,
             "run_timeout_s": args.run_timeout, "stall_s": args.stall, "bringup_args": extra,
-            "machine": f"{os.cpu_count()} cores",
+            "machine": f"{os.cpu_count()} cores", "scheduler": args.scheduler,
             "started_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+    if args.tabulate:
+        found = [(s, n, run_dir(out, s, n)) for s, n in pairs]
+        records = [read_run(s, n, d) for s, n, d in found if (d / "summary.json").is_file()]
+        print(write_results(out, records, meta))
+        return 0
     end_by = _end_by(args.end_by) if args.end_by else None
     records: list[RunRecord] = []
-    round_start, last_round = time.time(), 0.0
-    for i, (scene, seed) in enumerate(pairs, 1):
-        if args.order == "seed" and not args.tabulate and scene == args.scenes[0] and i > 1:
-            last_round, round_start = time.time() - round_start, time.time()
-            if end_by is not None and time.time() + last_round > end_by:
+    client = None
+    try:
+        if args.scheduler:
+            from ca3p_msgs_py.cluster import connect
+
+            client = connect(args.scheduler)
+        groups = rounds(pairs, args.order)
+        for k, group in enumerate(groups):
+            round_start = time.time()
+            jobs = [{"scene": s, "seed": n, "out": out, "time_limit": args.time_limit, "run_timeout": args.run_timeout,
+                     "extra": extra, "stall_s": args.stall} for s, n in group]
+            for place, rec in _run_round(client, jobs, len(records), len(pairs)):
+                rec.host, rec.worker = place["host"], place["worker"]
+                records.append(rec)
+                print(progress_line(rec, len(records), len(pairs)), flush=True)
+                write_results(out, records, meta)  # partial results survive an interrupted sweep
+            last_round = time.time() - round_start
+            if end_by is not None and k + 1 < len(groups) and time.time() + last_round > end_by:
+                seed = groups[k + 1][0][1]
                 print(f"[sweep] stopping before seed {seed}: a round takes ~{last_round:.0f} s and the sweep must "
                       f"end by {args.end_by} UTC", flush=True)
                 meta["stopped_early"] = f"before seed {seed} (--end-by {args.end_by})"
                 break
-        if args.tabulate:
-            d = run_dir(out, scene, seed)
-            if (d / "summary.json").is_file():
-                records.append(read_run(scene, seed, d))
-            continue
-        print(f"[sweep] {i}/{len(pairs)} starting: {scene} seed {seed}", flush=True)
-        rec = run_one(scene, seed, out, args.time_limit, args.run_timeout, extra, args.stall)
-        records.append(rec)
-        print(progress_line(rec, i, len(pairs)), flush=True)
-        write_results(out, records, meta)  # partial results survive an interrupted sweep
+    except ClusterError as exc:
+        print(f"ca3p-sweep: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if client is not None:
+            client.close()
     md = write_results(out, records, meta)
     print(md)
     return 0

@@ -3,6 +3,8 @@
 Each trial runs in a fresh worker process (spawn, one task per child) with BLAS threads pinned to 1,
 timed from scene load to the plan, then checked by the independent validator; a trial succeeds only
 with a validated plan. Writes ``DIR/results.json``, ``DIR/table.md`` and ``DIR/boxplots.png``.
+With ``--scheduler tcp://HOST:PORT`` the trials run on that Dask cluster's workers instead (each still in
+a fresh process of its own, :func:`run_trial_in_fresh_process`); the results file is the same.
 """
 
 from __future__ import annotations
@@ -17,10 +19,12 @@ import json  # noqa: E402
 import multiprocessing as mp  # noqa: E402
 import platform  # noqa: E402
 import statistics  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+from ca3p_msgs_py.cluster import where  # noqa: E402
 from ca3p_msgs_py.scene_io import shipped_scene_names  # noqa: E402
 
 from .cli_plan import add_search_options, options_from_args  # noqa: E402
@@ -40,11 +44,13 @@ PAPER = {
 FAIL_TIME, FAIL_LENGTH = 130.0, 2.0
 
 EPILOG = """\
-DIR/results.json: {"machine": {cpu, cores, python, numpy, platform}, "caps": {time_limit_s, max_nodes,
-  goal_bias, switch_penalty_m, switch_in_contact}, "jobs": J, "seed": S, "trials": [{scene, planner, trial, seed,
-  success, planned, validated (true/false, null without a validator), violations, warm_up_s (kernels, before the
-  clock), planning_time_s, path_length_m,
-  nodes, face_switches, obstacles_moved, max_obstacle_displacement_m, final_position_error_m, final_angle_error_rad,
+DIR/results.json: {"machine": {cpu, cores, python, numpy, platform} (where ca3p-bench ran), "caps": {time_limit_s,
+  max_nodes, goal_bias, switch_penalty_m, switch_in_contact}, "jobs": J (with --scheduler: the cluster's worker
+  threads at the start), "scheduler": null or its address, "seed": S, "trials": [{scene, planner, trial, seed,
+  host, worker (where the trial ran: host name, and "local" or the Dask worker's address), success, planned,
+  validated (true/false, null without a validator), violations, warm_up_s (kernels, before the clock),
+  planning_time_s, path_length_m, nodes, face_switches, obstacles_moved, max_obstacle_displacement_m,
+  final_position_error_m, final_angle_error_rad,
   failure (null, "timeout", "no_path", "invalid_plan: KIND ...", "error: ...")}, ...]}
 DIR/table.md: Table I layout, ours beside the paper's. DIR/boxplots.png: Fig. 7 layout (failures drawn at
 130 s / 2.0 m). Trial i of every scene and planner uses seed S + i.
@@ -110,6 +116,38 @@ def run_trial(task: dict) -> dict:
     if not report.ok:
         v = report.violations[0]
         rec["failure"] = f"invalid_plan: {v.kind} at step {v.step}: {v.message}"
+    return rec
+
+
+#: Fields of a trial record that measure time or say where it ran: they differ between equal trials.
+TIMING_FIELDS = ("warm_up_s", "planning_time_s")
+PLACE_FIELDS = ("host", "worker")
+
+
+def outcome(rec: dict) -> dict:
+    """A trial record without its timing and place fields: equal for the same trial run anywhere (fixed seed,
+    node-capped, a time limit that never binds)."""
+    return {k: v for k, v in rec.items() if k not in TIMING_FIELDS + PLACE_FIELDS}
+
+
+def run_trial_in_fresh_process(task: dict) -> dict:
+    """:func:`run_trial` in a new interpreter (BLAS at 1 thread), as the local pool's one-task children do; for a
+    Dask worker, whose own process is long-lived and may not fork a multiprocessing child (it is a daemon)."""
+    from ca3p_msgs_py.environment import BOOTSTRAP_GUARD
+
+    env = {k: v for k, v in os.environ.items() if k != BOOTSTRAP_GUARD}
+    env.update({var: "1" for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")})
+    code = ("import json, sys; from ca3p_planner.bench import run_trial; "
+            "print(json.dumps(run_trial(json.loads(sys.stdin.read()))))")
+    proc = subprocess.run([sys.executable, "-c", code], input=json.dumps(task), capture_output=True, text=True,
+                          env=env)
+    lines = proc.stdout.strip().splitlines()
+    if proc.returncode == 0 and lines:
+        return json.loads(lines[-1])
+    rec = {k: task[k] for k in ("scene", "planner", "trial", "seed")}
+    tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+    rec.update(success=False, planned=False, validated=None, violations=None,
+               failure=f"error: trial process exited {proc.returncode}: {tail}")
     return rec
 
 
@@ -221,7 +259,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--trials", type=int, default=30, help="trials per scene and planner (default 30)")
     p.add_argument("--seed", type=int, default=1, help="base seed: trial i uses seed + i (default 1)")
     add_search_options(p, per=" per trial")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes (default 1; unused with --scheduler)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="run the trials on this Dask scheduler's workers (default: locally, --jobs processes)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     return p
 
@@ -245,6 +285,25 @@ def main(argv=None) -> int:
     except ValueError as exc:
         print(f"ca3p-bench: {exc}", file=sys.stderr)
         return 2
+    client = None
+    if args.scheduler:  # reached first, so that a wrong address costs nothing but the connect timeout
+        from ca3p_msgs_py.cluster import ClusterError, connect, total_threads
+
+        try:
+            client = connect(args.scheduler)
+        except ClusterError as exc:
+            print(f"ca3p-bench: {exc}", file=sys.stderr)
+            return 2
+        args.jobs = total_threads(client)
+    try:
+        return _bench(args, client)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _bench(args, client) -> int:
+    """Run every trial (on ``client``'s cluster, or locally), write the results, table and plots."""
     args.out.mkdir(parents=True, exist_ok=True)
     tasks = [{"scene": s, "planner": p, "trial": i, "seed": args.seed + i, "time_limit": args.time_limit,
               "max_nodes": args.max_nodes, "switch_penalty": args.switch_penalty,
@@ -253,17 +312,17 @@ def main(argv=None) -> int:
     caps = {"time_limit_s": args.time_limit, "max_nodes": args.max_nodes, "goal_bias": 0.1,
             "switch_penalty_m": args.switch_penalty, "switch_in_contact": not args.no_switch_in_contact}
     machine = machine_info()
-    print(f"ca3p-bench: {len(tasks)} trials on {machine['cpu']} ({machine['cores']} cores), {args.jobs} jobs, "
+    runs_on = (f"Dask scheduler {args.scheduler} ({args.jobs} worker threads)" if client is not None
+               else f"{args.jobs} jobs")
+    print(f"ca3p-bench: {len(tasks)} trials from {machine['cpu']} ({machine['cores']} cores), {runs_on}, "
           f"python {machine['python']}, numpy {machine['numpy']}", file=sys.stderr)
     trials: list[dict] = []
     t0 = time.perf_counter()
-    ctx = mp.get_context("spawn")
-    with ctx.Pool(args.jobs, maxtasksperchild=1) as pool:
-        _progress(0, len(tasks), t0, None)
-        for rec in pool.imap_unordered(run_trial, tasks):
-            trials.append(rec)
-            _progress(len(trials), len(tasks), t0, rec)
-            _write_results(args, machine, caps, trials, t0)
+    _progress(0, len(tasks), t0, None)
+    for place, rec in _run_all(args, tasks, client):
+        trials.append({**rec, **place})
+        _progress(len(trials), len(tasks), t0, rec)
+        _write_results(args, machine, caps, trials, t0)
     sys.stderr.write("\n")
     trials.sort(key=lambda t: (args.planner.index(t["planner"]), args.scene.index(t["scene"]), t["trial"]))
     _write_results(args, machine, caps, trials, t0)
@@ -273,9 +332,23 @@ def main(argv=None) -> int:
     return 0
 
 
+def _run_all(args, tasks: list[dict], client):
+    """``(where, trial record)`` for every task as it ends: on ``client``'s Dask cluster (a fresh process per
+    trial on its workers), else in a local spawn pool of ``--jobs`` one-task processes."""
+    if client is not None:
+        from ca3p_msgs_py.cluster import map_unordered
+
+        yield from map_unordered(client, run_trial_in_fresh_process, tasks)
+        return
+    here = where()
+    with mp.get_context("spawn").Pool(args.jobs, maxtasksperchild=1) as pool:
+        for rec in pool.imap_unordered(run_trial, tasks):
+            yield here, rec
+
+
 def _write_results(args, machine, caps, trials, t0) -> None:
-    doc = {"machine": machine, "caps": caps, "jobs": args.jobs, "seed": args.seed, "trials_per_cell": args.trials,
-           "wall_time_s": time.perf_counter() - t0, "trials": trials}
+    doc = {"machine": machine, "caps": caps, "jobs": args.jobs, "scheduler": args.scheduler, "seed": args.seed,
+           "trials_per_cell": args.trials, "wall_time_s": time.perf_counter() - t0, "trials": trials}
     tmp = args.out / "results.json.tmp"
     tmp.write_text(json.dumps(doc, indent=1))
     tmp.replace(args.out / "results.json")
