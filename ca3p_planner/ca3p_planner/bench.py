@@ -146,7 +146,7 @@ def run_trial_in_fresh_process(task: dict) -> dict:
         return json.loads(lines[-1])
     rec = {k: task[k] for k in ("scene", "planner", "trial", "seed")}
     tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
-    rec.update(success=False, planned=False, validated=None, violations=None,
+    rec.update(warm_up_s=None, success=False, planned=False, validated=None, violations=None, planning_time_s=None,
                failure=f"error: trial process exited {proc.returncode}: {tail}")
     return rec
 
