@@ -24,7 +24,6 @@
 
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-distributed</exec_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -19,7 +19,7 @@ ROSDEP_KEYS = {
     "llvmlite": "python3-numba",  # numba's code generator, installed with it (the polygon kernels' fma intrinsic)
     "PIL": "python3-pil", "cv2": "python3-opencv", "pybullet": "python3-pybullet-pip",
     "pybullet_utils": "python3-pybullet-pip", "osqp": None, "mcap": None,
-    "distributed": "python3-distributed",  # ca3p_msgs_py.cluster (--scheduler of ca3p-bench / ca3p-sweep)
+    "distributed": None,  # ca3p_msgs_py.cluster (--scheduler of ca3p-bench / ca3p-sweep): rosdistro has no key
     "rclpy": "rclpy", "ament_index_python": "ament_index_python", "std_msgs": "std_msgs",
     "geometry_msgs": "geometry_msgs", "sensor_msgs": "sensor_msgs", "nav_msgs": "nav_msgs",
     "visualization_msgs": "visualization_msgs", "diagnostic_msgs": "diagnostic_msgs",
