@@ -24,7 +24,6 @@ for _v in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_v, "1")
 
 import argparse  # noqa: E402
-import dataclasses  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
 import platform  # noqa: E402
@@ -127,8 +126,9 @@ def main(argv=None) -> int:
     ap.add_argument("--scenes", default="paper_scene0,paper_scene1,paper_scene2,paper_scene3,paper_scene4")
     ap.add_argument("--layouts", type=int, default=200, help="layouts per scene (default 200)")
     ap.add_argument("--renderer", default="auto", choices=("auto", "egl", "tiny"))
-    ap.add_argument("--world-frame", default="tabletop", choices=WORLD_FRAME_SOURCES)
-    ap.add_argument("--reference-pose", default="", help="x,y,yaw of the reference marker (override tabletop.yaml)")
+    ap.add_argument("--world-frame", default=WorldFrameConfig.source, choices=WORLD_FRAME_SOURCES,
+                    help="where the camera pose comes from (default: the perception node's, %(default)s)")
+    ap.add_argument("--tabletop", default="", help="tabletop file (default: the active one): reference markers, camera")
     ap.add_argument("--visible", type=float, default=0.98, help="unoccluded fraction for a marker to count visible")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", default="", help="write the results to this file")
@@ -137,9 +137,7 @@ def main(argv=None) -> int:
     from ca3p_msgs_py.codecs.scene_markers import scene_to_markers
     from ca3p_sim.world import SimWorld
 
-    tabletop = load_tabletop()
-    if args.reference_pose:
-        tabletop = dataclasses.replace(tabletop, reference_pose=tuple(float(v) for v in args.reference_pose.split(",")))
+    tabletop = load_tabletop(args.tabletop or None)
     rng = np.random.default_rng(args.seed)
     results = {"machine": f"{platform.node()} {platform.processor() or platform.machine()}, {os.cpu_count()} cpus",
                "world_frame": args.world_frame, "layouts_per_scene": args.layouts, "sets": {}}

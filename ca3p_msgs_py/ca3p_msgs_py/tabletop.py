@@ -34,22 +34,39 @@ class CameraSpec:
     cx: float
     cy: float
     frame_id: str
+    roll: float = 0.0  # rad about the optical axis (0: image x parallel to the table; what a calibration measures)
 
     @property
     def K(self) -> np.ndarray:
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
     def rotation_world_from_optical(self) -> np.ndarray:
-        """3x3 rotation of the optical frame (z forward, x right, y down) in ``world``."""
-        z = self.look_at - self.position
-        z = z / np.linalg.norm(z)
-        up = np.array([0.0, 0.0, 1.0])
-        x = np.cross(z, up)  # image right
-        if np.linalg.norm(x) < 1e-9:
-            x = np.array([1.0, 0.0, 0.0])
-        x = x / np.linalg.norm(x)
-        y = np.cross(z, x)  # image down
-        return np.stack([x, y, z], axis=1)
+        """3x3 rotation of the optical frame (z forward, x right, y down) in ``world``: z towards
+        ``look_at``, then turned by ``roll`` about z from :func:`roll_free_rotation`."""
+        c, s = np.cos(self.roll), np.sin(self.roll)
+        return roll_free_rotation(self.position, self.look_at) @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def roll_free_rotation(position: np.ndarray, look_at: np.ndarray) -> np.ndarray:
+    """3x3 optical-frame rotation in ``world`` looking from ``position`` at ``look_at`` with the image
+    x axis horizontal (parallel to the table): x = z x world up (world x if the camera looks straight down)."""
+    z = np.asarray(look_at, float) - np.asarray(position, float)
+    z = z / np.linalg.norm(z)
+    x = np.cross(z, np.array([0.0, 0.0, 1.0]))  # image right
+    if np.linalg.norm(x) < 1e-9:
+        x = np.array([1.0, 0.0, 0.0])
+    x = x / np.linalg.norm(x)
+    y = np.cross(z, x)  # image down
+    return np.stack([x, y, z], axis=1)
+
+
+@dataclass(frozen=True)
+class ReferenceMarker:
+    """An ArUco marker fixed on the table top (z = 0) that defines ``world`` for the camera."""
+
+    id: int
+    size: float  # m, side of the black square
+    pose: tuple[float, float, float]  # (x, y, yaw) of its centre and x axis in world (m, rad)
 
 
 @dataclass(frozen=True)
@@ -62,12 +79,15 @@ class Tabletop:
     camera: CameraSpec
     dictionary: str
     body_marker_size: float
-    reference_id: int
-    reference_size: float
-    reference_pose: tuple[float, float, float]
+    references: tuple[ReferenceMarker, ...]  # at least one; ids outside the bodies' 1-49
     #: the table top's extent in ``world`` (m): ``x`` and ``y`` as (min, max); a body pushed past it falls
     table_x: tuple[float, float]
     table_y: tuple[float, float]
+
+    @property
+    def reference_ids(self) -> tuple[int, ...]:
+        """The reference markers' ids."""
+        return tuple(r.id for r in self.references)
 
     @property
     def rod_radius(self) -> float:
@@ -145,12 +165,10 @@ def _read(p: Path) -> Tabletop:
             rod_length=float(d["robot"]["rod"]["length"]),
             camera=CameraSpec(np.array(cam["position"], float), np.array(cam["look_at"], float), int(cam["width"]),
                               int(cam["height"]), float(cam["fx"]), float(cam["fy"]), float(cam["cx"]),
-                              float(cam["cy"]), str(cam["frame_id"])),
+                              float(cam["cy"]), str(cam["frame_id"]), float(cam.get("roll", 0.0))),
             dictionary=str(ar["dictionary"]),
             body_marker_size=float(ar["body_marker_size"]),
-            reference_id=int(ar["reference"]["id"]),
-            reference_size=float(ar["reference"]["size"]),
-            reference_pose=tuple(float(v) for v in ar["reference"]["pose"]),
+            references=_references(ar),
             **_table(p, d),
         )
     except (KeyError, TypeError, ValueError) as exc:
@@ -174,4 +192,23 @@ def _table(p: Path, d: dict) -> dict:
             raise ValueError(f"{p}: world.table.{axis}: must be [min, max], finite numbers (m) with min < max, "
                              f"got {v!r}")
         out[f"table_{axis}"] = (float(v[0]), float(v[1]))
+    return out
+
+
+def _references(aruco: dict) -> tuple[ReferenceMarker, ...]:
+    """``aruco.references`` (a list), or the single ``aruco.reference`` of older files; checked."""
+    entries = aruco["references"] if "references" in aruco else [aruco["reference"]]
+    if not entries:
+        raise ValueError("aruco.references is empty: at least one reference marker is needed")
+    out = tuple(ReferenceMarker(int(e["id"]), float(e["size"]), tuple(float(v) for v in e["pose"]))
+                for e in entries)
+    for r in out:
+        if 1 <= r.id <= 49:
+            raise ValueError(f"aruco.references: id {r.id} is in the bodies' range 1-49")
+        if not r.size > 0.0 or len(r.pose) != 3:
+            raise ValueError(f"aruco.references: marker {r.id} needs size > 0 and pose [x, y, yaw], "
+                             f"got size {r.size}, pose {list(r.pose)}")
+    ids = [r.id for r in out]
+    if len(set(ids)) != len(ids):
+        raise ValueError(f"aruco.references: ids {ids} are not unique")
     return out

@@ -18,7 +18,7 @@ def annotate(rgb: np.ndarray, res: FrameResult, core: ScenePerception) -> np.nda
     rejected = {i for i, _ in res.rejected} | set(res.unknown_ids)
     if res.detections is not None:
         for mid, c in zip(res.detections.ids.tolist(), res.detections.corners):
-            colour = (255, 0, 0) if mid in rejected else ((0, 120, 255) if mid == core.config.reference_id
+            colour = (255, 0, 0) if mid in rejected else ((0, 120, 255) if mid in core.reference_ids
                                                           else (0, 255, 0))
             cv2.polylines(out, [np.round(c).astype(np.int32)], True, colour, 1, cv2.LINE_AA)
             cv2.putText(out, str(mid), tuple(int(v) for v in c[0]), cv2.FONT_HERSHEY_SIMPLEX, 0.35, colour, 1)

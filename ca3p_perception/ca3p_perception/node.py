@@ -163,6 +163,7 @@ class PerceptionNode(Node):
                   "missing_bodies": " ".join(res.missing), "hidden_bodies": " ".join(res.hidden),
                   "rejected": "; ".join(f"{i}: {r}" for i, r in res.rejected),
                   "unknown_ids": " ".join(map(str, res.unknown_ids)), "reference_seen": res.reference_seen,
+                  "references_seen": " ".join(map(str, res.references_seen)),
                   "world_frame_source": res.world_source, "time_per_frame_ms": round(dt * 1e3, 2)}
         for n, e in res.bodies.items():
             values[f"{n}/reprojection_px"] = round(e.reprojection_px, 3)

@@ -18,7 +18,7 @@ from .tracking import FilterConfig
 from .world_frame import WORLD_FRAME_SOURCES, WorldFrameConfig
 
 NODE_NAME = "ca3p_perception"
-FROM_TABLETOP = -1  #: ``body_marker_size``, ``reference_id``, ``reference_size``: take tabletop.yaml's value
+FROM_TABLETOP = -1  #: ``body_marker_size``: take tabletop.yaml's value
 
 _P, _W, _F = PerceptionConfig, WorldFrameConfig, FilterConfig
 TABLE = ParamTable(NODE_NAME, (
@@ -35,12 +35,10 @@ TABLE = ParamTable(NODE_NAME, (
     Param("qos_reliable", False, "subscribe reliable instead of best effort (sensor-data QoS)", read_only=True),
     Param("body_marker_size", float(FROM_TABLETOP), "body marker side; <= 0: tabletop.yaml aruco.body_marker_size",
           "m", -1.0, 1.0),
-    Param("reference_id", FROM_TABLETOP, "reference marker id; < 0: tabletop.yaml aruco.reference.id", "", -1, 49),
-    Param("reference_size", float(FROM_TABLETOP), "reference marker side; <= 0: tabletop.yaml aruco.reference.size",
-          "m", -1.0, 1.0),
     Param("marker_thickness", _P.marker_thickness, "marker height above the body's top face", "m", 0.0, 0.05),
-    Param("world_frame_source", _W.source, "'tabletop': camera pose from tabletop.yaml; 'reference': camera pose "
-          "from the reference marker on the table (no extrinsic calibration), averaged over frames",
+    Param("world_frame_source", _W.source, "'reference': camera pose from the reference markers on the table "
+          "(tabletop.yaml aruco.references; no extrinsic calibration), averaged over frames; 'tabletop': the camera "
+          "pose written in tabletop.yaml (the sim's own camera)",
           choices=WORLD_FRAME_SOURCES),
     Param("max_reprojection_px", _P.max_reprojection_px, "reject a body marker whose fitted square reprojects worse "
           "(RMS)", "px", 0.1, 50.0),
@@ -63,10 +61,6 @@ def core_config(values: dict[str, Value], tabletop: Tabletop) -> PerceptionConfi
     over: dict[str, object] = {}
     if values["body_marker_size"] > 0:
         over["body_marker_size"] = float(values["body_marker_size"])
-    if values["reference_id"] >= 0:
-        over["reference_id"] = int(values["reference_id"])
-    if values["reference_size"] > 0:
-        over["reference_size"] = float(values["reference_size"])
     return PerceptionConfig.from_tabletop(
         tabletop, marker_thickness=float(values["marker_thickness"]),
         max_reprojection_px=float(values["max_reprojection_px"]), side_tolerance=float(values["side_tolerance"]),

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from ca3p_msgs_py.scene import Scene
-from ca3p_msgs_py.tabletop import Tabletop
+from ca3p_msgs_py.tabletop import ReferenceMarker, Tabletop
 
 from .detector import Detections, MarkerDetector
 from .pose import Camera, camera_pose_from_spec, measure_markers_on_planes
@@ -36,9 +36,8 @@ class PerceptionConfig:
 
     dictionary: str = "DICT_4X4_50"
     body_marker_size: float = 0.03
-    reference_id: int = 0
-    reference_size: float = 0.05
-    reference_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: the markers on the table that define world (tabletop.yaml aruco.references)
+    references: tuple[ReferenceMarker, ...] = (ReferenceMarker(0, 0.05, (0.0, 0.0, 0.0)),)
     marker_thickness: float = 0.0005  # m above the top face (ca3p_sim lifts its markers 0.5 mm: MARKER_LIFT)
     max_reprojection_px: float = 1.5
     side_tolerance: float = 0.12  # relative
@@ -50,8 +49,7 @@ class PerceptionConfig:
     @staticmethod
     def from_tabletop(tabletop: Tabletop, **overrides) -> PerceptionConfig:
         base = dict(dictionary=tabletop.dictionary, body_marker_size=tabletop.body_marker_size,
-                    reference_id=tabletop.reference_id, reference_size=tabletop.reference_size,
-                    reference_pose=tuple(tabletop.reference_pose))
+                    references=tuple(tabletop.references))
         base.update(overrides)
         return PerceptionConfig(**base)
 
@@ -87,7 +85,8 @@ class FrameResult:
     rejected: list[tuple[int, str]] = field(default_factory=list)  # (marker id, reason)
     unknown_ids: list[int] = field(default_factory=list)
     detections: Detections | None = None
-    reference_seen: bool = False
+    reference_seen: bool = False  # some reference marker is in this image
+    references_seen: list[int] = field(default_factory=list)
     time_s: dict[str, float] = field(default_factory=dict)
 
 
@@ -98,11 +97,11 @@ class ScenePerception:
         self.scene, self.config = scene, config
         self.detector = MarkerDetector(config.dictionary, refine_edges=config.refine_edges)
         self.body_by_id = {b.marker_id: b for b in scene.bodies}
-        if config.reference_id in self.body_by_id:
-            raise ValueError(f"reference marker id {config.reference_id} is also body "
-                             f"{self.body_by_id[config.reference_id].name!r}")
+        self.reference_ids = frozenset(r.id for r in config.references)
+        for rid in sorted(self.reference_ids & set(self.body_by_id)):
+            raise ValueError(f"reference marker id {rid} is also body {self.body_by_id[rid].name!r}")
         prior = camera_pose_from_spec(tabletop.camera) if tabletop is not None else None
-        self.world = WorldFrameEstimator(config.world, config.reference_size, config.reference_pose, prior)
+        self.world = WorldFrameEstimator(config.world, config.references, prior)
         self.tracker = BodyTracker(config.filter)
         self.K: np.ndarray | None = None
         self.D = np.zeros(0)
@@ -161,24 +160,24 @@ class ScenePerception:
         res = FrameResult(stamp_ns, False, "", cfg.world.source, detections=det, seen_ids=sorted(set(det.ids.tolist())))
         ids, counts = np.unique(det.ids, return_counts=True)
         dup = set(ids[counts > 1].tolist())
-        ref_corners, body_obs = None, []
+        refs, body_obs = {}, []
         for mid, corners in zip(det.ids.tolist(), det.corners):
             if mid in dup:
                 res.rejected.append((mid, "duplicated id in one image"))
-            elif mid == cfg.reference_id:
-                ref_corners = corners
-                res.reference_seen = True
+            elif mid in self.reference_ids:
+                refs[mid] = corners
             elif mid in self.body_by_id:
                 body_obs.append((mid, corners))
             else:
                 res.unknown_ids.append(mid)
         ref_bodies = [(c, cfg.body_marker_size, self.body_by_id[m].height + cfg.marker_thickness) for m, c in body_obs]
-        world_state = self.world.update(self.K, self.D, ref_corners, ref_bodies)
+        res.references_seen, res.reference_seen = sorted(refs), bool(refs)
+        world_state = self.world.update(self.K, self.D, refs, ref_bodies)
         T = self.world.current()
         t2 = time.perf_counter()
         if T is None:
-            res.status = (f"reference marker {cfg.reference_id} not in view: no world frame yet"
-                          if ref_corners is None else f"reference marker {cfg.reference_id}: no valid pose")
+            res.status = (f"no reference marker ({', '.join(map(str, sorted(self.reference_ids)))}) in view: "
+                          "no world frame yet" if not refs else f"reference markers {sorted(refs)}: no valid pose")
             res.missing = [b.name for b in self.scene.bodies]
             res.time_s = {"detect": t1 - t0, "world": t2 - t1, "total": time.perf_counter() - t0}
             return res
@@ -216,7 +215,7 @@ class ScenePerception:
             if body.name not in seen:
                 res.hidden.append(body.name)
         res.ok = True
-        ref = "seen" if ref_corners is not None else "not seen"
+        ref = f"{sorted(refs)} seen" if refs else "not seen"
         res.status = (f"{len(seen)}/{len(self.scene.bodies)} bodies measured, reference {ref} ({world_state})"
                       + (f", missing {res.missing}" if res.missing else "")
                       + (f", rejected {res.rejected}" if res.rejected else "")

@@ -139,14 +139,14 @@ class SimWorld:
         self.marker_ids: dict[int, int] = {}  # ArUco id -> pybullet body of its textured quad
         self.marker_size: dict[int, float] = {}
         for tag, mid, size in [("body", b.marker_id, tt.body_marker_size) for b in s.bodies] + \
-                [("ref", tt.reference_id, tt.reference_size)]:
+                [("ref", r.id, r.size) for r in tt.references]:
             png, obj = markers.write_marker_files(self._tmp, mid, size, tag, tt.dictionary)
             vs = pb.createVisualShape(pb.GEOM_MESH, fileName=str(obj), meshScale=[1, 1, 1])
             uid = pb.createMultiBody(0.0, -1, vs, basePosition=[0, 0, -1])
             pb.changeVisualShape(uid, -1, textureUniqueId=pb.loadTexture(str(png)), rgbaColor=[1, 1, 1, 1])
             self.marker_ids[mid], self.marker_size[mid] = uid, size
-        rx, ry, ryaw = tt.reference_pose
-        self._place_marker(tt.reference_id, (rx, ry, MARKER_LIFT), ryaw)
+        for r in tt.references:
+            self._place_marker(r.id, (r.pose[0], r.pose[1], MARKER_LIFT), r.pose[2])
         self.home = self._home_point()
 
     def _home_point(self) -> np.ndarray:

@@ -10,15 +10,14 @@ import numpy as np
 import pytest
 from ca3p_bringup.perception_bench import degraded, random_layout, rod_point
 from ca3p_msgs_py.scene_io import load_scene
-from ca3p_msgs_py.tabletop import load_tabletop
+from ca3p_msgs_py.tabletop import ReferenceMarker, load_tabletop
 from ca3p_perception.pipeline import PerceptionConfig, ScenePerception
+from ca3p_perception.pose import camera_pose_from_spec
 from ca3p_perception.world_frame import WorldFrameConfig
 
 SimWorld = pytest.importorskip("ca3p_sim.world").SimWorld
 
 TT = load_tabletop()
-# the shipped reference pose projects partly out of the 640x480 image (reported); 5 cm closer is in view
-TT_REF = dataclasses.replace(TT, reference_pose=(-0.06, 0.50, 0.0))
 S = 1_000_000_000
 
 
@@ -46,14 +45,16 @@ def _errors(res, truth):
 @pytest.fixture(scope="module")
 def world3():
     scene = load_scene("paper_scene3")  # polygons, fixed and movable bodies
-    with SimWorld(scene, TT_REF, seed=0) as w:
+    with SimWorld(scene, TT, seed=0) as w:
         yield scene, w
 
 
 def test_poses_within_bounds_on_clean_and_degraded_renders(world3):
+    """The camera of tabletop.yaml on clean and degraded renders, and the world frame from the reference
+    markers (one estimator across the layouts: a static camera) on the same degraded renders."""
     scene, w = world3
     rng = np.random.default_rng(7)
-    cores = {"clean": _core(scene), "degraded": _core(scene)}
+    cores = {"clean": _core(scene), "degraded": _core(scene), "markers": _core(scene, "reference")}
     errs = {k: [] for k in cores}
     visible_total, seen = 0, {k: 0 for k in cores}
     for k in range(12):
@@ -69,8 +70,9 @@ def test_poses_within_bounds_on_clean_and_degraded_renders(world3):
         vis = w.marker_visibility(seg)
         visible = {b.name for b in scene.bodies if vis[b.marker_id] >= 0.98}
         visible_total += len(visible)
-        for name, img in (("clean", rgb), ("degraded", degraded(rgb, rng, k))):
-            core = cores[name]
+        images = {"clean": rgb, "degraded": degraded(rgb, rng, k)}
+        for name, core in cores.items():
+            img = images["clean" if name == "clean" else "degraded"]
             core.reset_tracks()
             res = core.process(_gray(img), (k + 1) * S)
             assert res.ok, res.status
@@ -82,6 +84,12 @@ def test_poses_within_bounds_on_clean_and_degraded_renders(world3):
         assert e[:, 0].mean() < 1.0 and np.percentile(e[:, 0], 95) < 2.0, name  # mm
         assert e[:, 1].mean() < 0.5 and np.percentile(e[:, 1], 95) < 1.5, name  # deg
         assert seen[name] >= 0.97 * visible_total, name
+    # the issue's targets for the marker-based world frame on degraded renders (mean over the bodies)
+    e = np.array(errs["markers"])
+    assert e[:, 0].mean() <= 1.0 and e[:, 1].mean() <= 0.2, (e[:, 0].mean(), e[:, 1].mean())
+    est, truth_T = cores["markers"].world.current(), camera_pose_from_spec(TT.camera)
+    assert np.linalg.norm(est[:3, 3] - truth_T[:3, 3]) < 0.003  # m: the camera itself, 0.9 m from the table
+    assert math.degrees(math.acos(min(1.0, (np.trace(est[:3, :3].T @ truth_T[:3, :3]) - 1) / 2))) < 0.1
 
 
 def test_marker_hidden_by_the_rod_keeps_its_last_pose_and_stamp(world3):
@@ -112,16 +120,17 @@ def test_reference_frame_matches_ground_truth_and_missing_reference_is_a_status(
     w.move_rod_to((0.25, -0.05, 0.12), settle=False)
     rgb = w.render()[0]
     truth = w.body_poses()
-    core = _core(scene, "reference", TT_REF)
+    core = _core(scene, "reference", TT)
     res = core.process(_gray(rgb), 1 * S)
     assert res.ok and res.reference_seen, res.status
+    assert res.references_seen == sorted(TT.reference_ids), res.status  # all of them in view
     e = np.array(_errors(res, truth))
     assert e[:, 0].max() < 3.0 and e[:, 1].max() < 1.0  # mm, deg: one clean frame, no averaging
 
     # the perception believes the reference is somewhere the camera does not see
-    lost = _core(scene, "reference", dataclasses.replace(TT, reference_id=45))
+    lost = _core(scene, "reference", dataclasses.replace(TT, references=(ReferenceMarker(45, 0.05, (0.0, 0.0, 0.0)),)))
     res = lost.process(_gray(rgb), 1 * S)
-    assert not res.ok and "reference marker 45 not in view" in res.status
+    assert not res.ok and "no reference marker (45) in view" in res.status
     assert res.bodies == {} and sorted(res.missing) == sorted(b.name for b in scene.bodies)
     assert 0 in res.unknown_ids  # the marker with id 0 is now nobody's
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -19,9 +18,8 @@ from ca3p_perception.pose import (
 )
 from ca3p_perception.synthetic import PlanarMarker, SyntheticRenderer, degrade
 
-# The shipped reference pose (-0.06, 0.55) projects partly below the 640x480 image; these tests
-# use one 5 cm closer to the workspace, fully in view.
-TT = dataclasses.replace(load_tabletop(), reference_pose=(-0.06, 0.50, 0.0))
+TT = load_tabletop()
+REF = TT.references[0]
 CAM = Camera(TT.camera.K, np.zeros(5), camera_pose_from_spec(TT.camera))
 
 
@@ -83,12 +81,11 @@ def test_edge_refinement_beats_opencv_subpix_on_small_markers():
 
 def test_reference_ippe_ambiguity_is_resolved_explicitly():
     r = SyntheticRenderer(CAM, 640, 480)
-    img, _ = r.render([PlanarMarker(0, TT.reference_size, *TT.reference_pose, 0.0)])
+    img, _ = r.render([PlanarMarker(REF.id, REF.size, *REF.pose, 0.0)])
     d = MarkerDetector().detect(img)
-    assert list(d.ids) == [0]
-    with_prior = camera_from_reference(d.corners[0], CAM.K, CAM.D, TT.reference_size, TT.reference_pose,
-                                       CAM.T_world_optical)
-    no_prior = camera_from_reference(d.corners[0], CAM.K, CAM.D, TT.reference_size, TT.reference_pose)
+    assert list(d.ids) == [REF.id]
+    with_prior = camera_from_reference(d.corners[0], CAM.K, CAM.D, REF.size, REF.pose, CAM.T_world_optical)
+    no_prior = camera_from_reference(d.corners[0], CAM.K, CAM.D, REF.size, REF.pose)
     assert with_prior.choice == "prior_normal" and no_prior.choice == "lowest_error"
     for sol in (with_prior, no_prior):
         # camera z axis against the true one: the chosen solution is the right one, not the flip
@@ -97,7 +94,7 @@ def test_reference_ippe_ambiguity_is_resolved_explicitly():
         assert np.linalg.norm(sol.T_world_optical[:3, 3] - CAM.T_world_optical[:3, 3]) < 0.05
     # the marker normal must face the camera: a marker seen from behind has no valid solution
     mirrored = d.corners[0][[1, 0, 3, 2]]
-    bad = camera_from_reference(mirrored, CAM.K, CAM.D, TT.reference_size, TT.reference_pose)
+    bad = camera_from_reference(mirrored, CAM.K, CAM.D, REF.size, REF.pose)
     assert bad is None or bad.reprojection_px < 0.5 or bad.choice in ("only_facing", "lowest_error")
 
 

@@ -24,12 +24,18 @@ camera:
   cy: 240.0
   frame_id: camera_optical_frame
 aruco:
-  dictionary: DICT_4X4_50
+  # DICT_4X4_100: its first 50 markers are DICT_4X4_50's (the body markers), 50-99 are free for references
+  dictionary: DICT_4X4_100
   # ids 1-49 belong to bodies; a body's marker is centred on its area centroid on the top
   # face, its x axis along body x.
   body_marker_size: 0.03
-  reference:
-    id: 0
-    size: 0.05
-    # marker centre and yaw on the table top (z = 0), outside the paper workspace
-    pose: [-0.06, 0.50, 0.0]
+  # Markers fixed flat on the table top (z = 0) that define `world` for a camera with no extrinsic
+  # calibration (perception's world_frame_source 'reference', ca3p-calibrate): centre [x, y] and yaw of
+  # each, side of its black square (m); ids outside 1-49. Spread around the workspace (outside x, y in
+  # 0..0.55 m, the largest shipped scene's) and all inside the camera's image, with a white quiet zone
+  # of one cell around each.
+  references:
+    - {id: 0, size: 0.07, pose: [-0.08, 0.42, 0.0]}
+    - {id: 50, size: 0.08, pose: [-0.08, -0.06, 0.0]}
+    - {id: 51, size: 0.08, pose: [0.63, -0.06, 0.0]}
+    - {id: 52, size: 0.06, pose: [0.60, 0.28, 0.0]}
