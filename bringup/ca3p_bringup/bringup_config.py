@@ -74,6 +74,7 @@ class NodeSpec:
     params_file: str = ""
     seed_param: str = ""
     sim_time: bool = False
+    sim_params: dict = field(default_factory=dict)  # parameters it gets when the sim is started too
     publishes: list[str] = field(default_factory=list)
     subscribes: list[str] = field(default_factory=list)
     services: list[str] = field(default_factory=list)
@@ -85,7 +86,7 @@ class NodeSpec:
             return cls(key=key, package=str(d["package"]), executable=str(d.get("executable") or ""),
                        module=str(d.get("module") or ""), node_name=str(d["node_name"]),
                        params_file=str(d.get("params_file") or ""), seed_param=str(d.get("seed_param") or ""),
-                       sim_time=bool(d.get("sim_time", False)),
+                       sim_time=bool(d.get("sim_time", False)), sim_params=dict(d.get("sim_params") or {}),
                        publishes=list(ready.get("publishes") or []), subscribes=list(ready.get("subscribes") or []),
                        services=list(ready.get("services") or []))
         except KeyError as exc:
@@ -314,8 +315,8 @@ def node_launch(cfg: BringupConfig, key: str) -> NodeLaunch:
         settings.append((SCENE_FILE, cfg.scene))
     if spec.seed_param and cfg.seed is not None:
         settings.append((spec.seed_param, int(cfg.seed)))
-    if spec.sim_time and "sim" in cfg.nodes:
-        settings.append(("use_sim_time", True))
+    if "sim" in cfg.nodes:
+        settings += ([("use_sim_time", True)] if spec.sim_time else []) + list(spec.sim_params.items())
     if key == "sim":
         settings += [("real_time_factor", float(cfg.real_time_factor)), ("camera_rate", float(cfg.camera_rate))]
     settings += cfg.overrides.get(key, [])

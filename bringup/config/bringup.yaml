@@ -25,7 +25,8 @@ gif:                         # camera.gif, from the recording after the run (cam
 # How each node is started and when it counts as ready (ROS-idiomatic: its node name is in the graph and
 # its key interfaces exist). executable: console script; module: run with `python -m` when the script is
 # not installed. Every node gets the scene as scene_file; seed_param: the seed parameter's name; sim_time: gets
-# use_sim_time:=true when the sim is started. Besides the graph checks, the sim is ready once a /clock
+# use_sim_time:=true when the sim is started; sim_params: parameters it gets only when the sim is started
+# (before --param overrides). Besides the graph checks, the sim is ready once a /clock
 # message has arrived and perception once a scene/state message holding the target has (data flows).
 node_specs:
   sim:
@@ -45,6 +46,7 @@ node_specs:
     params_file: perception.yaml
     seed_param: ""
     sim_time: true
+    sim_params: {world_frame_source: tabletop}   # the sim renders with tabletop.yaml's camera: no calibration to wait for
     ready: {publishes: [scene/state]}
   planner:
     package: ca3p_planner

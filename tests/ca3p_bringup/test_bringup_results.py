@@ -135,6 +135,17 @@ def test_node_launch_parameters_and_overrides(tmp_path):
     assert "use_sim_time:=true" not in bc.node_launch(no_sim, "planner").ros_args
 
 
+def test_perception_takes_the_sims_camera_with_the_sim_and_the_markers_without(tmp_path):
+    def p_args(argv):
+        launch = bc.node_launch(bc.parse_command_line(["--out", str(tmp_path)] + argv), "perception")
+        return [launch.ros_args[i + 1] for i, a in enumerate(launch.ros_args) if a == "-p"]
+
+    assert "world_frame_source:=tabletop" in p_args([])  # the sim renders with tabletop.yaml's camera
+    assert not any(a.startswith("world_frame_source") for a in p_args(["--nodes", "perception,planner"]))
+    over = p_args(["--param", "perception:world_frame_source:=reference"])
+    assert over.index("world_frame_source:=reference") > over.index("world_frame_source:=tabletop")  # override wins
+
+
 def test_missing_node_executable():
     spec = bc.NodeSpec(key="controller", package="nope", executable="no-such-node-xyz", module="no_such_module_xyz",
                        node_name="x")
