@@ -35,6 +35,7 @@ setup(
             "ca3p-plan-latency = ca3p_bringup.plan_latency:main",
             "ca3p-replay-bench = ca3p_bringup.replay_bench:main",
             "ca3p-cpu-table = ca3p_bringup.cpu_table:main",
+            "ca3p-calibrate = ca3p_bringup.calibrate:main",
         ],
     },
 )
