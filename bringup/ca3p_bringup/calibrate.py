@@ -23,6 +23,7 @@ import yaml
 from ca3p_msgs_py.tabletop import load_tabletop
 from ca3p_perception.calibration import CalibrationError, CameraCalibrator, camera_yaml, pose_difference
 from ca3p_perception.image_conv import ImageError, camera_from_info, msg_to_gray
+from ca3p_perception.pipeline import PerceptionConfig
 from ca3p_perception.pose import camera_pose_from_spec
 
 from ca3p_msgs_py import names
@@ -85,10 +86,12 @@ def main(argv=None) -> int:
     ap.add_argument("--image-topic", default=names.CAMERA_IMAGE)
     ap.add_argument("--camera-info-topic", default=names.CAMERA_INFO)
     ap.add_argument("--tabletop", default="", help="tabletop file with the reference markers (default: the active one)")
+    ap.add_argument("--marker-thickness", type=float, default=PerceptionConfig.marker_thickness,
+                    help="the markers' face above the table, m (default %(default)s, perception's marker_thickness)")
     args = ap.parse_args(argv)
-    if args.frames < 1 or not args.timeout > 0:
-        print(f"ca3p-calibrate: --frames must be >= 1 and --timeout > 0 (got {args.frames}, {args.timeout})",
-              file=sys.stderr)
+    if args.frames < 1 or not args.timeout > 0 or not 0.0 <= args.marker_thickness < 0.05:
+        print(f"ca3p-calibrate: --frames must be >= 1, --timeout > 0 and --marker-thickness in [0, 0.05) m "
+              f"(got {args.frames}, {args.timeout}, {args.marker_thickness})", file=sys.stderr)
         return 2
     try:
         tabletop = load_tabletop(args.tabletop or None)
@@ -108,7 +111,7 @@ def main(argv=None) -> int:
               f"{args.timeout:g} s", file=sys.stderr)
         return 2
     K, D, width, height, frame_id = got.info
-    cal = CameraCalibrator(tabletop, K, D)
+    cal = CameraCalibrator(tabletop, K, D, args.marker_thickness)
     for g in got.grays:
         cal.add(g)
     try:

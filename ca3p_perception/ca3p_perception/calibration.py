@@ -17,6 +17,7 @@ import numpy as np
 from ca3p_msgs_py.tabletop import Tabletop, roll_free_rotation
 
 from .detector import MarkerDetector
+from .pipeline import PerceptionConfig
 from .pose import camera_pose_from_spec
 from .world_frame import WorldFrameConfig, WorldFrameEstimator, _pose_vec, _vec_pose
 
@@ -40,13 +41,17 @@ class CameraCalibration:
 class CameraCalibrator:
     """Feed grey frames with :meth:`add`; :meth:`result` averages the poses found."""
 
-    def __init__(self, tabletop: Tabletop, K: np.ndarray, D: np.ndarray | None = None):
+    def __init__(self, tabletop: Tabletop, K: np.ndarray, D: np.ndarray | None = None,
+                 marker_thickness: float = PerceptionConfig.marker_thickness):
+        """``K``, ``D``: the camera's intrinsics (CameraInfo); ``marker_thickness``: the markers' face above
+        the table (m)."""
         self.K, self.D = np.asarray(K, float), (np.zeros(0) if D is None else np.asarray(D, float))
         self.detector = MarkerDetector(tabletop.dictionary)
         self.reference_ids = {r.id for r in tabletop.references}
         # the tabletop camera only picks between the two IPPE solutions of the first marker
         self.world = WorldFrameEstimator(WorldFrameConfig(source="reference", refine_with_bodies=False),
-                                         tabletop.references, camera_pose_from_spec(tabletop.camera))
+                                         tabletop.references, camera_pose_from_spec(tabletop.camera),
+                                         float(marker_thickness))
         self.poses: list[np.ndarray] = []
         self.errors: list[float] = []
         self.frames = 0

@@ -38,7 +38,7 @@ class PerceptionConfig:
     body_marker_size: float = 0.03
     #: the markers on the table that define world (tabletop.yaml aruco.references)
     references: tuple[ReferenceMarker, ...] = (ReferenceMarker(0, 0.05, (0.0, 0.0, 0.0)),)
-    marker_thickness: float = 0.0005  # m above the top face (ca3p_sim lifts its markers 0.5 mm: MARKER_LIFT)
+    marker_thickness: float = 0.0005  # m above the top face or table (ca3p_sim lifts its markers 0.5 mm: MARKER_LIFT)
     max_reprojection_px: float = 1.5
     side_tolerance: float = 0.12  # relative
     refine_edges: bool = True
@@ -101,7 +101,7 @@ class ScenePerception:
         for rid in sorted(self.reference_ids & set(self.body_by_id)):
             raise ValueError(f"reference marker id {rid} is also body {self.body_by_id[rid].name!r}")
         prior = camera_pose_from_spec(tabletop.camera) if tabletop is not None else None
-        self.world = WorldFrameEstimator(config.world, config.references, prior)
+        self.world = WorldFrameEstimator(config.world, config.references, prior, config.marker_thickness)
         self.tracker = BodyTracker(config.filter)
         self.K: np.ndarray | None = None
         self.D = np.zeros(0)

@@ -8,10 +8,11 @@ Source ``"reference"`` (no extrinsic calibration): in each frame where at least 
 1. IPPE-square on the reference marker that is largest in the image gives a first camera pose
    (ambiguity resolved explicitly, see :func:`ca3p_perception.pose.camera_from_reference`);
 2. a least-squares refinement (``scipy.optimize.least_squares``) of the camera pose, minimising the
-   reprojection error of every reference corner seen, and (``refine_with_bodies``) jointly the
-   planar pose of every body marker seen on its known top-face plane. Several reference markers
-   spread around the workspace fix the camera well on their own (their corners span the image);
-   a single small one fixes the tilt poorly, and the body markers then help;
+   reprojection error of every reference corner seen (each marker's face ``reference_z`` above the
+   table). Several reference markers spread around the workspace fix the camera well on their own
+   (their corners span the image); a single small one fixes the tilt poorly, so when only one is
+   seen (and ``refine_with_bodies``) the planar pose of every body marker seen on its known
+   top-face plane joins the fit;
 3. the camera is static: the per-frame estimates are averaged over the last ``window`` frames
    (rotation vector and translation); once ``window`` estimates are in, only one frame in ``every``
    is solved (the time per frame drops from ~25 ms to ~3 ms); an estimate more than ``reset_m`` /
@@ -39,7 +40,9 @@ class WorldFrameConfig:
     #: "reference": solved from the reference markers on the table (no extrinsic calibration needed)
     source: str = "reference"
     use_prior_for_ambiguity: bool = True  # tabletop camera normal picks between the IPPE solutions
-    refine_with_bodies: bool = True  # body markers on known planes add constraints on the camera
+    #: with a single reference marker in the frame, the body markers (on known planes) join the fit; several
+    #: reference markers fix the camera on their own (as well, in the bench, at less than half the CPU time)
+    refine_with_bodies: bool = True
     window: int = 30  # frames averaged (static camera)
     every: int = 10  # once the window is full, solve one frame in this many (the camera is static)
     reset_m: float = 0.02  # an estimate this far from the average counts as "the camera moved"
@@ -58,10 +61,11 @@ def _vec_pose(v: np.ndarray) -> np.ndarray:
     return T
 
 
-def reference_world_corners(marker: ReferenceMarker) -> np.ndarray:
-    """``(4, 3)`` world corners (ArUco order) of a reference marker on the table top (z = 0)."""
+def reference_world_corners(marker: ReferenceMarker, z: float = 0.0) -> np.ndarray:
+    """``(4, 3)`` world corners (ArUco order) of a reference marker lying on the table top, its face
+    ``z`` (m, the marker's thickness) above it."""
     xy = marker_object_points(marker.size)
-    return (np.column_stack([xy, np.zeros(4), np.ones(4)]) @ planar_transform(*marker.pose).T)[:, :3]
+    return (np.column_stack([xy, np.full(4, z), np.ones(4)]) @ planar_transform(*marker.pose).T)[:, :3]
 
 
 def reprojection_rms(K: np.ndarray, D: np.ndarray, T_world_optical: np.ndarray, pixels: np.ndarray,
@@ -125,9 +129,10 @@ class WorldFrameEstimator:
 
     ``references``: the reference markers on the table; ``prior_T``: ``tabletop.yaml``'s
     ``T_world_optical`` (the pose itself for source ``"tabletop"``, else only to pick between the
-    IPPE solutions; may be None there)."""
+    IPPE solutions; may be None there); ``reference_z``: the markers' face above the table (m)."""
 
-    def __init__(self, config: WorldFrameConfig, references: tuple[ReferenceMarker, ...], prior_T: np.ndarray | None):
+    def __init__(self, config: WorldFrameConfig, references: tuple[ReferenceMarker, ...], prior_T: np.ndarray | None,
+                 reference_z: float = 0.0):
         if config.source not in WORLD_FRAME_SOURCES:
             raise ValueError(f"world_frame.source must be one of {', '.join(WORLD_FRAME_SOURCES)}, "
                              f"got {config.source!r}")
@@ -143,7 +148,7 @@ class WorldFrameEstimator:
         self.last_reference_px = float("nan")  # RMS reprojection error of the reference corners, last solve
         self.last_references_seen: tuple[int, ...] = ()
         self.last_choice = ""
-        self.ref_world = {r.id: reference_world_corners(r) for r in references}
+        self.ref_world = {r.id: reference_world_corners(r, reference_z) for r in references}
 
     def reset(self) -> None:
         self.samples.clear()
@@ -172,9 +177,7 @@ class WorldFrameEstimator:
         px = np.concatenate([np.asarray(refs[i], float).reshape(4, 2) for i in ids])
         world = np.concatenate([self.ref_world[i] for i in ids])
         T = sol.T_world_optical
-        use_bodies = bodies if self.config.refine_with_bodies else []
-        if len(ids) > 1 or use_bodies:
-            T = refine_camera(K, D, T, px, world, use_bodies)
+        T = refine_camera(K, D, T, px, world, bodies if self.config.refine_with_bodies and len(ids) == 1 else [])
         self.last_reference_px = reprojection_rms(K, D, T, px, world)
         self.last_references_seen = tuple(ids)
         return T

@@ -164,9 +164,10 @@ def test_node_reports_and_skips_bad_camera_info_corrupt_images_and_keeps_running
         assert st is not None and status_level(st) == ERROR and "image.data" in st.message, per.log_text()
         st = send_until(3, lambda: img_pub.publish(image(3, b"", 0, 0)), "empty")
         assert st is not None and status_level(st) == ERROR and "empty" in st.message
-        # a black image: no marker, every body missing; a warning, not an error
-        st = send_until(4, lambda: img_pub.publish(image(4, bytes(64 * 48 * 3))), "missing")
-        assert st is not None and status_level(st) != ERROR and "missing" in st.message
+        # a black image with the default world frame (the reference markers): none in view, no world frame yet
+        st = send_until(4, lambda: img_pub.publish(image(4, bytes(64 * 48 * 3))), "no reference marker")
+        assert st is not None and status_level(st) == ERROR, per.log_text()
+        assert "no reference marker (0, 50, 51, 52) in view: no world frame yet" in st.message, st.message
         assert per.poll() is None, per.log_text()
     finally:
         rclpy.try_shutdown(context=context)
