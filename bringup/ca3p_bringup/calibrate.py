@@ -28,6 +28,8 @@ from ca3p_perception.pose import camera_pose_from_spec
 
 from ca3p_msgs_py import names
 
+from .replay import _strip_ros_args
+
 
 class _Frames:
     """Collects the intrinsics and grey frames (rclpy callbacks; problems are kept, never raised)."""
@@ -53,8 +55,9 @@ class _Frames:
                 self.problem = f"image: {exc}"
 
 
-def collect(image_topic: str, info_topic: str, frames: int, timeout: float) -> _Frames:
-    """Spin a node until ``frames`` images after the first CameraInfo, or ``timeout`` wall seconds."""
+def collect(image_topic: str, info_topic: str, frames: int, timeout: float, argv: list[str] | None = None) -> _Frames:
+    """Spin a node until ``frames`` images after the first CameraInfo, or ``timeout`` wall seconds
+    (``argv``: the command line, for its ``--ros-args``: remaps, namespace)."""
     import rclpy
     from ca3p_msgs_py.ros.qos import qos_for
     from rclpy.executors import SingleThreadedExecutor
@@ -62,7 +65,7 @@ def collect(image_topic: str, info_topic: str, frames: int, timeout: float) -> _
 
     got = _Frames(frames)
     context = rclpy.Context()
-    rclpy.init(context=context)
+    rclpy.init(args=argv, context=context)
     try:
         node = rclpy.create_node("ca3p_calibrate", context=context)
         node.create_subscription(CameraInfo, info_topic, got.on_info, qos_for(names.CAMERA_INFO))
@@ -79,7 +82,9 @@ def collect(image_topic: str, info_topic: str, frames: int, timeout: float) -> _
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="ca3p-calibrate", description=__doc__.split("\n\n")[0])
+    argv = sys.argv if argv is None else ["ca3p-calibrate", *argv]
+    ap = argparse.ArgumentParser(prog="ca3p-calibrate", description=__doc__.split("\n\n")[0],
+                                 epilog="--ros-args ... (remaps, namespace) go to the node")
     ap.add_argument("--out", required=True, help="YAML file to write the camera block to")
     ap.add_argument("--frames", type=int, default=30, help="images to average (default 30)")
     ap.add_argument("--timeout", type=float, default=30.0, help="wall s to wait for them (default 30)")
@@ -88,7 +93,7 @@ def main(argv=None) -> int:
     ap.add_argument("--tabletop", default="", help="tabletop file with the reference markers (default: the active one)")
     ap.add_argument("--marker-thickness", type=float, default=PerceptionConfig.marker_thickness,
                     help="the markers' face above the table, m (default %(default)s, perception's marker_thickness)")
-    args = ap.parse_args(argv)
+    args = ap.parse_args(_strip_ros_args(argv)[1:])
     if args.frames < 1 or not args.timeout > 0 or not 0.0 <= args.marker_thickness < 0.05:
         print(f"ca3p-calibrate: --frames must be >= 1, --timeout > 0 and --marker-thickness in [0, 0.05) m "
               f"(got {args.frames}, {args.timeout}, {args.marker_thickness})", file=sys.stderr)
@@ -98,7 +103,7 @@ def main(argv=None) -> int:
     except (OSError, ValueError) as exc:
         print(f"ca3p-calibrate: --tabletop: {exc}", file=sys.stderr)
         return 2
-    got = collect(args.image_topic, args.camera_info_topic, args.frames, args.timeout)
+    got = collect(args.image_topic, args.camera_info_topic, args.frames, args.timeout, argv)
     if got.problem:
         print(f"ca3p-calibrate: bad input on the camera topics: {got.problem}", file=sys.stderr)
         return 2
