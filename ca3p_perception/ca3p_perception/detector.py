@@ -88,7 +88,9 @@ def refine_corners_by_edges(gray: np.ndarray, corners: np.ndarray, iterations: i
         t = np.linspace(0.15, 0.85, ns)
         base = a[:, :, None, :] + t[None, None, :, None] * (b - a)[:, :, None, :]  # (N, 4, ns, 2)
         pts = base[:, :, :, None, :] + offs[None, None, None, :, None] * n[:, :, None, None, :]  # (N,4,ns,S,2)
-        flat = pts.reshape(1, -1, 2).astype(np.float32)
+        # one row per profile: remap maps must stay under 32767 px a side (a single row overflows past
+        # ~12 large markers in a frame)
+        flat = pts.reshape(-1, len(offs), 2).astype(np.float32)
         prof = cv2.remap(g, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         prof = prof.reshape(pts.shape[:4])
         der = np.diff(prof, axis=3)  # derivative between offs[j] and offs[j+1]

@@ -119,3 +119,18 @@ def test_degraded_images_keep_poses_within_bounds(gain):
     assert found >= 0.975 * n
     assert np.mean(pos) < 1.0 and np.percentile(pos, 95) < 2.0
     assert np.mean(yaw) < 0.5 and np.percentile(yaw, 95) < 1.5
+
+
+def test_a_frame_with_many_large_markers_is_refined_not_refused():
+    """The four reference markers and 16 body markers in one image: every marker found, its corners
+    refined (the edge refinement's sampling map once overflowed OpenCV's 32767-px limit past ~12 markers)."""
+    r = SyntheticRenderer(CAM, 640, 480, dictionary=TT.dictionary)
+    grid = [PlanarMarker(1 + i, 0.03, 0.06 + 0.12 * (i % 4), 0.06 + 0.12 * (i // 4), 0.3 * i, 0.05) for i in range(16)]
+    refs = [PlanarMarker(m.id, m.size, *m.pose, 0.0) for m in TT.references]
+    img, _ = _render(r, grid + refs)
+    d = MarkerDetector(TT.dictionary).detect(img)
+    assert sorted(d.ids.tolist()) == sorted([m.marker_id for m in grid] + list(TT.reference_ids))
+    for m in refs:
+        found = d.corners[d.ids.tolist().index(m.marker_id)]
+        truth = project(CAM, _corners_world(m.x, m.y, m.yaw, 0.0, m.size))
+        assert np.linalg.norm(found - truth, axis=1).max() < 0.25, m  # px
