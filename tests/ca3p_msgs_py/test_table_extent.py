@@ -30,9 +30,9 @@ def test_the_shipped_table_holds_every_workspace_the_robot_base_and_the_referenc
         bx, by, _ = tt.base_pose_for(scene)
         foot = [(bx + UR5_FOOT_RADIUS * np.cos(a), by + UR5_FOOT_RADIUS * np.sin(a)) for a in np.linspace(0, 6.3, 64)]
         assert _inside(foot, tt), name
-    rx, ry, _ = tt.reference_pose
-    half = tt.reference_size  # the marker with its white border, generously
-    assert _inside([(rx - half, ry - half), (rx + half, ry + half)], tt)
+    for r in tt.references:
+        (rx, ry, _), half = r.pose, r.size  # the marker with its white border, generously
+        assert _inside([(rx - half, ry - half), (rx + half, ry + half)], tt), r
 
 
 def _write(tmp_path, table):
