@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -19,9 +18,8 @@ from ca3p_perception.pose import (
 )
 from ca3p_perception.synthetic import PlanarMarker, SyntheticRenderer, degrade
 
-# The shipped reference pose (-0.06, 0.55) projects partly below the 640x480 image; these tests
-# use one 5 cm closer to the workspace, fully in view.
-TT = dataclasses.replace(load_tabletop(), reference_pose=(-0.06, 0.50, 0.0))
+TT = load_tabletop()
+REF = TT.references[0]
 CAM = Camera(TT.camera.K, np.zeros(5), camera_pose_from_spec(TT.camera))
 
 
@@ -83,12 +81,11 @@ def test_edge_refinement_beats_opencv_subpix_on_small_markers():
 
 def test_reference_ippe_ambiguity_is_resolved_explicitly():
     r = SyntheticRenderer(CAM, 640, 480)
-    img, _ = r.render([PlanarMarker(0, TT.reference_size, *TT.reference_pose, 0.0)])
+    img, _ = r.render([PlanarMarker(REF.id, REF.size, *REF.pose, 0.0)])
     d = MarkerDetector().detect(img)
-    assert list(d.ids) == [0]
-    with_prior = camera_from_reference(d.corners[0], CAM.K, CAM.D, TT.reference_size, TT.reference_pose,
-                                       CAM.T_world_optical)
-    no_prior = camera_from_reference(d.corners[0], CAM.K, CAM.D, TT.reference_size, TT.reference_pose)
+    assert list(d.ids) == [REF.id]
+    with_prior = camera_from_reference(d.corners[0], CAM.K, CAM.D, REF.size, REF.pose, CAM.T_world_optical)
+    no_prior = camera_from_reference(d.corners[0], CAM.K, CAM.D, REF.size, REF.pose)
     assert with_prior.choice == "prior_normal" and no_prior.choice == "lowest_error"
     for sol in (with_prior, no_prior):
         # camera z axis against the true one: the chosen solution is the right one, not the flip
@@ -97,7 +94,7 @@ def test_reference_ippe_ambiguity_is_resolved_explicitly():
         assert np.linalg.norm(sol.T_world_optical[:3, 3] - CAM.T_world_optical[:3, 3]) < 0.05
     # the marker normal must face the camera: a marker seen from behind has no valid solution
     mirrored = d.corners[0][[1, 0, 3, 2]]
-    bad = camera_from_reference(mirrored, CAM.K, CAM.D, TT.reference_size, TT.reference_pose)
+    bad = camera_from_reference(mirrored, CAM.K, CAM.D, REF.size, REF.pose)
     assert bad is None or bad.reprojection_px < 0.5 or bad.choice in ("only_facing", "lowest_error")
 
 
@@ -122,3 +119,18 @@ def test_degraded_images_keep_poses_within_bounds(gain):
     assert found >= 0.975 * n
     assert np.mean(pos) < 1.0 and np.percentile(pos, 95) < 2.0
     assert np.mean(yaw) < 0.5 and np.percentile(yaw, 95) < 1.5
+
+
+def test_a_frame_with_many_large_markers_is_refined_not_refused():
+    """The four reference markers and 16 body markers in one image: every marker found, its corners
+    refined (the edge refinement's sampling map once overflowed OpenCV's 32767-px limit past ~12 markers)."""
+    r = SyntheticRenderer(CAM, 640, 480, dictionary=TT.dictionary)
+    grid = [PlanarMarker(1 + i, 0.03, 0.06 + 0.12 * (i % 4), 0.06 + 0.12 * (i // 4), 0.3 * i, 0.05) for i in range(16)]
+    refs = [PlanarMarker(m.id, m.size, *m.pose, 0.0) for m in TT.references]
+    img, _ = _render(r, grid + refs)
+    d = MarkerDetector(TT.dictionary).detect(img)
+    assert sorted(d.ids.tolist()) == sorted([m.marker_id for m in grid] + list(TT.reference_ids))
+    for m in refs:
+        found = d.corners[d.ids.tolist().index(m.marker_id)]
+        truth = project(CAM, _corners_world(m.x, m.y, m.yaw, 0.0, m.size))
+        assert np.linalg.norm(found - truth, axis=1).max() < 0.25, m  # px
