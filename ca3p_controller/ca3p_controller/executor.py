@@ -11,7 +11,8 @@ diagonal retreat up and back, lift above the bodies, move over the next face's p
 ``contact`` and ``push`` again), ``retreat`` (final retreat and lift), ``done``; ``failed`` with an explicit
 :class:`Failure` and ``replan_needed``. A rod that does not move while commanded (free motion and the slow
 approach) fails with ``blocked`` after ``stuck_time``.
-Speeds: ``free_speed`` in free motion, ``approach_speed`` while closing in, ``contact_speed_limit`` while pushing;
+Speeds: ``free_speed`` in free motion, ``approach_speed`` while closing in, ``push_speed`` along the re-timed nominal
+(falling to ``arrival_speed`` over the last ``arrival_distance`` of the plan), ``contact_speed_limit`` while pushing;
 every command's 3-D speed is clamped to ``free_speed``, and to ``contact_speed_limit`` while pushing.
 
 World frame, SI; rod commands are the rod tip's velocity (x, y, z) in ``world``. No ROS in here.
@@ -59,6 +60,11 @@ class ExecutorConfig:
     ``stale_time``."""
 
     push_speed: float = 0.05  #: m/s, rod speed of the re-timed nominal
+    #: m of rod travel before the plan's end over which the push slows down to ``arrival_speed`` (the goal check
+    #: then sees a slow target); 0: no slowing down
+    arrival_distance: float = 0.02
+    #: m/s at the plan's end: a camera frame 0.2 s old (10 Hz, one frame late) is then at most 2 mm behind the target
+    arrival_speed: float = 0.01
     contact_speed_limit: float = 0.075  #: m/s, rod speed limit while pushing (1.5 x push speed)
     free_speed: float = 0.1  #: m/s, free motion
     approach_speed: float = 0.01  #: m/s, closing in on a face
@@ -120,7 +126,8 @@ class PlanExecutor:
         self.body, self.plan, self.cfg = body, plan, config or ExecutorConfig()
         self.expected_plan_id = expected_plan_id
         check_control_sequence(plan, body)  # raises PlanRejected naming the field
-        self.segments: list[Segment] = segments_from_plan(plan, body, self.cfg.push_speed)
+        self.segments: list[Segment] = segments_from_plan(plan, body, self.cfg.push_speed,
+                                                          (self.cfg.arrival_distance, self.cfg.arrival_speed))
         self.mpc = mpc or FamilyMPC(body, self.cfg.mpc)
         self.estimator = StateEstimator(body)
         self.safe_height = float(object_height) + self.cfg.clearance

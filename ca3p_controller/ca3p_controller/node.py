@@ -10,10 +10,13 @@ stamp; axes parallel to world: the node uses the position only). ``controller/st
 the run and stops the pusher; ``controller/pause`` (SetBool) holds it (the plan's clock stops with
 it). The pusher stops when the rod pose goes stale, or the target's while the rod touches it. Before
 each /plan request the rod leaves the camera's line of sight to the target and the node waits for a fresh target pose
-(``clear_view``; the camera position from ``tabletop_file``). A run succeeds when the plan is executed and
-the target is within the scene's ``goal.execution_tolerance`` of the goal; otherwise it replans
-(bounded by ``max_replans``); a 1-step plan (the goal already met) is success with nothing executed. A
-control sequence is checked before it runs (:func:`~ca3p_controller.plan_check.check_control_sequence`).
+(``clear_view``; the camera position from ``tabletop_file``). The push slows down over the plan's last
+``arrival_distance`` (to ``arrival_speed``). A run succeeds when the plan is executed and a target pose taken
+with the rod stopped is within the scene's ``goal.execution_tolerance`` of the goal; within ``near_goal_radius``
+of it the node asks /plan for a short correcting plan with a tight tolerance (at most ``max_corrections``, each
+closer, else the run ends ``goal_not_reached``); farther out it replans (bounded by ``max_replans``); a 1-step
+plan (the goal already met) is success with nothing executed. A control sequence is checked before it runs
+(:func:`~ca3p_controller.plan_check.check_control_sequence`).
 Every subscription, service, timer and /plan answer callback turns an exception into a refusal with the
 reason, logged and in the status: the node outlives any input. Parameters: ``controller_node --help``
 (:mod:`ca3p_controller.parameters`); ``config/controller.yaml`` holds the bringup's overrides.
@@ -232,11 +235,11 @@ class ControllerNode(Node):
         return response
 
     # -- plan requests --------------------------------------------------------------------------
-    def _request_plan(self, request_id: int) -> None:
+    def _request_plan(self, request_id: int, tolerance: float = 0.0) -> None:
         if not self.plan_client.service_is_ready():
             self.supervisor.on_plan_answer(None, self.now_s(), "the /plan service is not available", request_id)
             return
-        future = self.plan_client.call_async(make_plan_request(self.supervisor.goal))
+        future = self.plan_client.call_async(make_plan_request(self.supervisor.goal, tolerance=tolerance))
         answered = self._guarded("/plan answer", self._on_plan_answer, self._answer_failed)
         future.add_done_callback(lambda f: answered(f, request_id))
         self.get_logger().info(f"/plan request {request_id} sent")
@@ -290,7 +293,7 @@ class ControllerNode(Node):
         frames, self.frames = self.frames, []
         tick = self.supervisor.tick(t, self.rod, frames, self.obstacles, self.target_stamp, self.rod_stamp)
         if tick.request_plan:
-            self._request_plan(tick.request_id)
+            self._request_plan(tick.request_id, tick.tolerance)
         self.cmd_pub.publish(twist_command(tuple(float(v) for v in tick.velocity),
                                            self.get_clock().now().nanoseconds))
         if tick.command is not None and tick.command.missed_deadline:
@@ -316,6 +319,7 @@ class ControllerNode(Node):
         level = ERROR if sup.state is RunState.FAILED else (WARN if sup.replans else OK)
         values = {"phase": sup.phase, "state": str(sup.state), "result": sup.result,
                   "segment": cmd.segment if cmd else 0, "replans": sup.replans,
+                  "corrections": sup.corrections,
                   "face_switches": sup.face_switches, "plan_id": sup.expected_plan_id or 0,
                   "tracking_error_m": float(cmd.position_error) if cmd else 0.0,
                   "tracking_error_rad": float(cmd.angle_error) if cmd else 0.0,

@@ -25,6 +25,10 @@ TABLE = ParamTable(NODE_NAME, (
     Param("control_rate", 1.0 / _E.control_period, "MPC ticks, pusher commands and status, of the node's clock",
           "Hz", 1.0, 500.0, read_only=True),
     Param("push_speed", _E.push_speed, "rod speed of the re-timed nominal while pushing", "m/s", 0.001, 0.2),
+    Param("arrival_distance", _E.arrival_distance, "rod travel before the plan's end over which the push slows "
+          "down to arrival_speed (0 = no slowing down)", "m", 0.0, 0.2),
+    Param("arrival_speed", _E.arrival_speed, "rod speed at the plan's end (the goal is judged on camera frames "
+          "up to two periods old)", "m/s", 0.001, 0.2),
     Param("free_speed", _E.free_speed, "rod speed in free motion (approach, face switch, retreat)", "m/s",
           0.001, 0.5),
     Param("max_position_error", _E.max_position_error, "tracking error to the nominal that asks for a new plan",
@@ -36,7 +40,15 @@ TABLE = ParamTable(NODE_NAME, (
     Param("max_lag", _E.max_lag, "tracking errors are measured to the nearest nominal point at most this far behind "
           "the nominal's clock (0 = to the clock's)", "s", 0.0, 60.0),
     Param("goal_stop_fraction", _S.goal_stop_fraction, "a fresh target pose within this fraction of the execution "
-          "tolerance ends the plan early (0 = never)", "", 0.0, 1.0),
+          "tolerance ends the plan early, unless the plan's end is nearer the goal (0 = never)", "", 0.0, 1.0),
+    Param("near_goal_radius", _S.near_goal_radius, "a plan that ends this close to the goal, outside the execution "
+          "tolerance, is followed by a correcting plan rather than a replan", "m", 0.0, 1.0),
+    Param("max_corrections", _S.max_corrections, "correcting plans per run before it ends goal_not_reached (each "
+          "must bring the target closer)", "", 0, 20),
+    Param("correction_tolerance", _S.correction_tolerance, "goal tolerance of a correcting plan's request, as a "
+          "fraction of the execution tolerance's position", "", 0.05, 1.0),
+    Param("correction_horizon", _S.correction_horizon, "longest target path of a correcting plan; a longer one is "
+          "refused and asked for again", "m", 0.005, 1.0),
     Param("max_replans", _S.max_replans, "replans per run (after execution failures) before the run fails", "",
           0, 100),
     Param("max_plan_failures", _S.max_plan_failures, "failed /plan answers per run before the run fails", "",
@@ -64,7 +76,8 @@ def executor_config(values: dict[str, Value], base: ExecutorConfig | None = None
                    max_position_error=float(values["max_position_error"]),
                    max_angle_error=float(values["max_angle_error"]),
                    max_obstacle_deviation=float(values["max_obstacle_deviation"]),
-                   stale_time=float(values["stale_time"]), max_lag=float(values["max_lag"]))
+                   stale_time=float(values["stale_time"]), max_lag=float(values["max_lag"]),
+                   arrival_distance=float(values["arrival_distance"]), arrival_speed=float(values["arrival_speed"]))
 
 
 def supervisor_config(values: dict[str, Value], base: SupervisorConfig) -> SupervisorConfig:
@@ -73,4 +86,7 @@ def supervisor_config(values: dict[str, Value], base: SupervisorConfig) -> Super
                    plan_timeout_s=float(values["plan_timeout"]), stale_time_s=float(values["stale_time"]),
                    clear_view=bool(values["clear_view"]), view_distance=float(values["view_distance"]),
                    view_wait_s=float(values["view_wait"]), goal_stop_fraction=float(values["goal_stop_fraction"]),
+                   near_goal_radius=float(values["near_goal_radius"]), max_corrections=int(values["max_corrections"]),
+                   correction_tolerance=float(values["correction_tolerance"]),
+                   correction_horizon=float(values["correction_horizon"]),
                    executor=executor_config(values, base.executor))

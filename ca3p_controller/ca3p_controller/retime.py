@@ -7,6 +7,11 @@ pusher velocity of the step's input (:meth:`PushedBody.pusher_velocity`). States
 pose ``(x, y, theta)`` (theta unwrapped along the segment) and the contact offset ``s``; between plan steps
 states are interpolated linearly and inputs held (zero-order hold). Beyond its end a segment holds its last
 state with zero input.
+
+**Arrival.** The plan's last segment ends at the goal (within the planning tolerance). There the push slows down
+(:func:`arrival_speeds`): within ``arrival_distance`` of rod travel from the segment's end the rod speed falls
+linearly with the travel left, from ``push_speed`` to ``arrival_speed`` at the end, so that the target does not
+run past the goal between two camera frames that the controller judges it by.
 """
 
 from __future__ import annotations
@@ -78,10 +83,26 @@ class Segment:
         return out
 
 
-def segments_from_plan(plan: Plan, body: PushedBody, push_speed: float = 0.05) -> list[Segment]:
-    """Split ``plan`` into face segments and re-time them to ``push_speed`` (m/s of the rod)."""
+def arrival_speeds(left, push_speed: float, distance: float, speed: float) -> np.ndarray:
+    """Rod speed (m/s) with ``left`` (m, array) of rod travel to the end of the plan's last segment: ``push_speed``
+    from ``distance`` m out, falling linearly to ``speed`` at the end (never above ``push_speed``; ``distance`` 0:
+    ``push_speed`` throughout)."""
+    left = np.maximum(np.asarray(left, float), 0.0)
+    if distance <= 0.0:
+        return np.full(left.shape, float(push_speed))
+    end = min(float(speed), float(push_speed))
+    return end + (float(push_speed) - end) * np.minimum(left / distance, 1.0)
+
+
+def segments_from_plan(plan: Plan, body: PushedBody, push_speed: float = 0.05,
+                       arrival: tuple[float, float] = (0.0, 0.0)) -> list[Segment]:
+    """Split ``plan`` into face segments and re-time them to ``push_speed`` (m/s of the rod); the last one slows
+    down to its end by ``arrival`` = (``arrival_distance`` m, ``arrival_speed`` m/s) (:func:`arrival_speeds`)."""
     if not (push_speed > 0.0 and np.isfinite(push_speed)):
         raise ValueError(f"push_speed must be positive and finite, got {push_speed!r}")
+    distance, speed = (float(v) for v in arrival)
+    if not (np.isfinite(distance) and distance >= 0.0 and (distance == 0.0 or (np.isfinite(speed) and speed > 0.0))):
+        raise ValueError(f"arrival must be (distance >= 0 m, speed > 0 m/s), got {arrival!r}")
     steps = plan.steps
     if len(steps) < 2:
         raise ValueError(f"plan has {len(steps)} steps; a plan to execute needs at least 2")
@@ -95,13 +116,16 @@ def segments_from_plan(plan: Plan, body: PushedBody, push_speed: float = 0.05) -
     for i, (a, b) in enumerate(bounds):
         if b <= a:
             continue
-        segments.append(_retime(i, steps, a, b, body, push_speed, plan.step_time or STEP_TIME))
+        last = b == len(steps) - 1
+        segments.append(_retime(i, steps, a, b, body, push_speed, plan.step_time or STEP_TIME,
+                                (distance, speed) if last else (0.0, 0.0)))
     for j, seg in enumerate(segments):
         seg.index = j
     return segments
 
 
-def _retime(index: int, steps: list[PlanStep], a: int, b: int, body: PushedBody, speed: float, tau: float) -> Segment:
+def _retime(index: int, steps: list[PlanStep], a: int, b: int, body: PushedBody, speed: float, tau: float,
+            arrival: tuple[float, float]) -> Segment:
     face = steps[a].face
     poses = np.array([steps[k].pose for k in range(a, b + 1)], float)
     cp = body.centroid_pose(poses)
@@ -111,6 +135,9 @@ def _retime(index: int, steps: list[PlanStep], a: int, b: int, body: PushedBody,
     # the contact offset at the end of the segment: the last input's offset advanced by its slide rate
     s[-1] = s[-2] + tau * u[-1, 2]
     v = np.linalg.norm(body.pusher_velocity(face, s[:-1], u[:, 0], u[:, 1], u[:, 2]), axis=-1)
+    travel = v * tau  # m of rod travel of each step
+    left = np.cumsum(travel[::-1])[::-1] - 0.5 * travel  # m of travel left from each step's middle to the end
+    speed = arrival_speeds(left, speed, *arrival)
     alpha = np.where(v > _MIN_SPEED, speed / np.maximum(v, _MIN_SPEED), 0.0)
     dur = np.where(v > _MIN_SPEED, tau / np.maximum(alpha, 1e-300), tau)
     t = np.concatenate([[0.0], np.cumsum(dur)])

@@ -25,10 +25,16 @@ the planner's own staleness check passes. A refused request (an empty path) is n
 state: the next one waits for a target measurement newer than the refused request (at most ``view_wait_s``) and,
 with ``clear_view``, clears the view again first.
 
-A run succeeds when the executed plan ends (rod retreated) with the target within ``goal_tolerance``;
-a fresh measurement within ``goal_stop_fraction`` of it while pushing ends the plan there (retreat,
-then the same check), since the rest of the plan could only carry the target out again. A 1-step plan
-(the planner's answer to a goal the target already meets) is success without executing anything when the
+When a plan ends (rod retreated), the run *verifies*: the rod, stopped, clears the camera's view of the target as
+before a request, and the first target measurement taken after it stopped is judged
+(:func:`~ca3p_controller.arrival.judge_arrival`), not the older one the push ended on: within ``goal_tolerance``
+the run succeeds; within ``near_goal_radius`` of the goal a short *correcting* plan is asked for from that pose
+(the request's goal tolerance ``correction_tolerance`` x the execution tolerance; a plan whose target path is
+longer than ``correction_horizon`` is refused), at most ``max_corrections`` of them, each of which must bring the
+target closer, else the run fails with ``goal_not_reached``; farther out, a replan. A fresh measurement within
+``goal_stop_fraction`` of the tolerance while pushing ends the plan there (retreat, then the same check) when
+the plan's end is no nearer the goal, since the rest of the plan could only carry the target out again. A 1-step
+plan (the planner's answer to a goal the target already meets) is success without executing anything when the
 target is within ``goal_tolerance``, and is refused otherwise.
 
 A pause holds the rod still and freezes the plan's clock: the executor runs on *execution time*
@@ -42,17 +48,18 @@ Times are sim seconds (the node's clock); velocities m/s in ``world``.
 from __future__ import annotations
 
 import numpy as np
-from ca3p_msgs_py.geometry import wrap_angle
 from ca3p_msgs_py.mechanics import PushedBody
 from ca3p_msgs_py.plan import Plan
 from ca3p_msgs_py.stamps import time_base_hint
 
+from .arrival import Verdict, describe_miss, goal_error, judge_arrival, path_length
 from .execution_types import Measurement, Phase
 from .executor import PlanExecutor
 from .plan_check import PlanRejected, check_control_sequence
 from .plan_requests import PlanRequests
-from .rod_motion import away_from_camera, clamp_speed, follow_waypoints, view_clearing_waypoints
+from .rod_motion import clamp_speed
 from .supervisor_types import Frame, RunState, SupervisorConfig, Tick
+from .view_clearing import Clearing, ViewClearing
 
 
 class RunSupervisor:
@@ -72,11 +79,12 @@ class RunSupervisor:
         self.last_target: Frame | None = None  # the newest target measurement handed to tick
         self._pauses: list[list[float]] = []  # [start, end] sim s of each pause of this run (end inf: paused)
         self._segment = 0
-        self._clear_wps: list | None = None  # waypoints of the view clearing (None: not computed yet)
-        self._clear_started = self._clear_done = None  # sim s the clearing began / the rod got to its spot
-        self._parked = False  # the rod went to the spot behind the target after no fresh pose came
+        self._clearing = ViewClearing(self.object_height)  # the rod out of the camera's view, then a wait
         self._estimate = None  # the executor's last estimated target pose when its plan failed
         self._estimate_stamp = -np.inf  # the newest measurement then: a newer one replaces the estimate
+        self.corrections = 0  # correcting plans asked for in this run
+        self._correcting = False  # the requests of this run ask for correcting plans (tight tolerance, short path)
+        self._correction_from: float | None = None  # m from the goal the latest correction started at
 
     # -- events -------------------------------------------------------------------------------
     def set_goal(self, goal, t: float) -> None:
@@ -87,7 +95,8 @@ class RunSupervisor:
         self.goal = tuple(float(v) for v in g)
         self.executor = None
         self.requests.new_run()
-        self.replans = self.face_switches = self.plans_executed = 0
+        self.replans = self.face_switches = self.plans_executed = self.corrections = 0
+        self._correcting, self._correction_from = False, None
         self.result, self.message = "", "planning"
         self._ask_for_plan()
         self._pauses = [[float(t), np.inf]] if self.paused else []
@@ -128,13 +137,19 @@ class RunSupervisor:
             return False
         try:
             check_control_sequence(plan, self.body)
+            if self._correcting and path_length(plan) > self.cfg.correction_horizon:
+                raise PlanRejected(f"correcting plan {plan.plan_id}: its target path is {path_length(plan):.3f} m, "
+                                   f"longer than correction_horizon {self.cfg.correction_horizon} m")
             if len(plan.steps) < 2:
                 miss = self._goal_miss(target_pose)
-                if miss:
-                    raise PlanRejected(f"plan has 1 step, nothing to execute, but the target is {miss}")
-                self._finish(RunState.SUCCEEDED, "success",
-                             f"the target is already at the goal (plan {plan.plan_id} has 1 step): nothing to execute")
-                return True
+                if not miss:
+                    self._finish(RunState.SUCCEEDED, "success", f"the target is already at the goal (plan "
+                                                                f"{plan.plan_id} has 1 step): nothing to execute")
+                    return True
+                # the planner's tolerance is looser than the execution tolerance: near the goal, a correcting plan
+                if self._arrival(target_pose, f"plan {plan.plan_id} has 1 step", replan=False):
+                    return self.state is not RunState.FAILED
+                raise PlanRejected(f"plan has 1 step, nothing to execute, but the target is {miss}")
             executor = PlanExecutor(self.body, plan, self.object_height, self.cfg.executor,
                                     expected_plan_id=self.requests.expected_plan_id)
             executor.start(self.exec_time(t), target_pose, rod)
@@ -160,12 +175,12 @@ class RunSupervisor:
 
     def stop(self, why: str = "stop requested") -> None:
         """End the run (its result ``stopped``); the pusher stays stopped until a new goal."""
-        if self.state in (RunState.CLEARING, RunState.PLANNING, RunState.WAITING_PLAN, RunState.EXECUTING):
+        if self.state in _ACTIVE:
             self._finish(RunState.STOPPED, "stopped", why)
 
     def abort(self, why: str) -> None:
         """End the run as failed (result ``internal_error``): the caller hit a fault it cannot recover from."""
-        if self.state in (RunState.CLEARING, RunState.PLANNING, RunState.WAITING_PLAN, RunState.EXECUTING):
+        if self.state in _ACTIVE:
             self._finish(RunState.FAILED, "internal_error", why)
 
     def set_paused(self, paused: bool, t: float) -> None:
@@ -203,7 +218,7 @@ class RunSupervisor:
                 self.last_target = f
             if f.stamp > self._estimate_stamp:
                 self._estimate = None
-        if self.state is RunState.CLEARING:
+        if self.state in (RunState.CLEARING, RunState.VERIFYING):
             if rod_stamp is not None and t - rod_stamp > self.cfg.rod_stale_time_s:
                 self.message = _rod_stale_message(t, rod_stamp)
                 return out
@@ -232,12 +247,10 @@ class RunSupervisor:
             self.executor.finish_now(rod, self.last_target.pose)
             self.message = "the target is at the goal: retreating"
             cmd.phase, cmd.velocity = self.executor.phase, np.zeros(3)
-        if cmd.phase is Phase.DONE:
-            miss = self._goal_miss()
-            if miss:
-                self._execution_failed(f"plan executed but the target is {miss}")
-            else:
-                self._finish(RunState.SUCCEEDED, "success", "plan executed")
+        if cmd.phase is Phase.DONE and self.cfg.goal_tolerance is None:
+            self._finish(RunState.SUCCEEDED, "success", "plan executed")  # nothing to judge: the plan's end is success
+        elif cmd.phase is Phase.DONE:
+            self._verify()
         elif cmd.phase is Phase.FAILED:
             self._execution_failed(f"{cmd.failure}: {cmd.message}")
         elif cmd.phase is Phase.PUSH and (last_target_stamp is None
@@ -256,44 +269,68 @@ class RunSupervisor:
         """Go for a /plan request: first clear the view when configured, else at once."""
         if self.cfg.clear_view:
             self.state, self.requests.pending = RunState.CLEARING, False
-            self._clear_wps, self._clear_started, self._clear_done, self._parked = None, None, None, False
+            self._clearing.begin()
         else:
             self.state, self.requests.pending = RunState.PLANNING, True
 
     def _tick_clearing(self, t: float, rod: np.ndarray, out: Tick) -> Tick:
-        """Move the rod out of the camera's line of sight to the target, then wait for a fresh target pose."""
-        cfg = self.cfg
-        if self._clear_wps is None:
-            self._clear_started = float(t)
-            p = self._target_guess()
-            self._clear_wps = view_clearing_waypoints(
-                rod, None if p is None else (p[0], p[1], cfg.marker_height), cfg.camera_position,
-                self.object_height + cfg.executor.clearance, cfg.executor.free_speed, cfg.workspace,
-                cfg.view_distance)
-            what = ("lifting the rod off the bodies and out of the camera's view of the target" if self._clear_wps
-                    else "waiting for a fresh target pose")
-            self.message = f"{self.message}; {what}" if self.message else what
-        if self.paused:
-            return out
-        if t - self._clear_started > cfg.clear_timeout_s:
-            self._clear_wps = []
-        v = follow_waypoints(self._clear_wps, rod, cfg.executor.waypoint_tol, cfg.executor.control_period)
-        if v is not None:
+        """Move the rod out of the camera's line of sight to the target, then wait for a fresh target pose; then
+        plan (CLEARING) or judge the goal (VERIFYING; the rod moves only with ``clear_view``)."""
+        verifying = self.state is RunState.VERIFYING
+        stamp = self.last_target.stamp if self.last_target is not None else None
+        where, v, self.message = self._clearing.tick(self.cfg, t, rod, self._target_guess(), stamp, self.message,
+                                                     move=self.cfg.clear_view or not verifying, paused=self.paused)
+        if where is Clearing.MOVING:
             out.velocity = v
-            return out
-        if self._clear_done is None:
-            self._clear_done = float(t)
-            self.message = "waiting for a fresh target pose"
-        fresh = self.last_target is not None and self.last_target.stamp >= self._clear_done
-        if not fresh and t - self._clear_done > cfg.view_wait_s and not self._parked and self._park(rod):
-            return out
-        if fresh or t - self._clear_done > cfg.view_wait_s:
+        elif where is Clearing.WAITING:
+            pass
+        elif verifying:
+            self._judge(where is Clearing.FRESH)
+        else:
             self.state, self.requests.pending = RunState.PLANNING, True
-            self.message = "planning" if fresh else (f"no fresh target pose within {cfg.view_wait_s} s; "
-                                                     "planning anyway")
-            if self._request_due(t):
-                return self._send_request(t, out)
+            self.message = "planning" if where is Clearing.FRESH else (
+                f"no fresh target pose within {self.cfg.view_wait_s} s; planning anyway")
+        if self.state is RunState.PLANNING and self._request_due(t):
+            return self._send_request(t, out)
         return out
+
+    def _verify(self) -> None:
+        """The plan has ended (rod retreated and stopped): clear the camera's view of the target (with
+        ``clear_view``; else the rod stays), wait for a target measurement taken after that, then judge it."""
+        self._keep_estimate()
+        self.executor, self.state = None, RunState.VERIFYING
+        self._clearing.begin()
+        self.message = "plan executed: checking the goal on a fresh target pose"
+
+    def _judge(self, fresh: bool) -> None:
+        """Judge the goal on the newest target measurement (``fresh``: taken with the rod stopped; else none
+        came within ``view_wait_s``): success, a correcting plan, a replan or ``goal_not_reached``."""
+        cfg = self.cfg
+        if not fresh or self.last_target is None:
+            return self._execution_failed(f"plan executed but no target pose came with the rod stopped within "
+                                          f"{cfg.view_wait_s} s to judge the goal by")
+        self._arrival(self.last_target.pose, "plan executed")
+
+    def _arrival(self, pose, what: str, replan: bool = True) -> bool:
+        """Act on the verdict on ``pose`` (:func:`~ca3p_controller.arrival.judge_arrival`; ``what`` happened before
+        it): success, ``goal_not_reached``, a correcting plan, or (``replan``; else False) a replan. True if acted."""
+        cfg = self.cfg
+        a = judge_arrival(pose, self.goal, cfg.goal_tolerance, cfg.near_goal_radius, self.corrections,
+                          cfg.max_corrections, self._correction_from)
+        if a.verdict is Verdict.SUCCESS:
+            self._finish(RunState.SUCCEEDED, "success", f"{what}: {a.reason} (measured after the rod stopped)")
+        elif a.verdict is Verdict.GIVE_UP:
+            self._finish(RunState.FAILED, str(Verdict.GIVE_UP), f"{what}: {a.reason}")
+        elif a.verdict is Verdict.REPLAN and not replan:
+            return False
+        elif a.verdict is Verdict.REPLAN:
+            self._correcting, self._correction_from = False, None
+            self._execution_failed(f"{what} but {a.reason}")
+        else:
+            self.corrections += 1
+            self._correcting, self._correction_from = True, a.position_error
+            self.state, self.requests.pending, self.message = RunState.PLANNING, True, f"{what}: {a.reason}"
+        return True
 
     def _target_guess(self):
         """Where the target is thought to be: the failed executor's estimate (its model carried it through a
@@ -301,23 +338,6 @@ class RunSupervisor:
         if self._estimate is not None:
             return self._estimate
         return self.last_target.pose if self.last_target is not None else None
-
-    def _park(self, rod: np.ndarray) -> bool:
-        """No fresh pose came at the clearing spot (the guess of the target was off): move the rod, at its
-        height, ``view_distance`` behind the guessed target as the camera sees it, where it cannot be between
-        the camera and the marker; then wait ``view_wait_s`` again. False when there is nothing to do."""
-        cfg, p = self.cfg, self._target_guess()
-        self._parked = True
-        if p is None or cfg.camera_position is None:
-            return False
-        spot = np.asarray(p[:2], float) + cfg.view_distance * away_from_camera(p, cfg.camera_position)
-        if cfg.workspace is not None:
-            (xl, xh), (yl, yh) = cfg.workspace
-            spot = np.clip(spot, [xl, yl], [xh, yh])
-        self._clear_wps = [(np.array([spot[0], spot[1], rod[2]]), cfg.executor.free_speed)]
-        self._clear_done = None
-        self.message = f"no fresh target pose within {cfg.view_wait_s} s: moving the rod behind the target"
-        return True
 
     def _request_due(self, t: float) -> bool:
         """A request is to go out now (:meth:`PlanRequests.due`; after a refusal, waiting at most ``view_wait_s``
@@ -327,19 +347,24 @@ class RunSupervisor:
 
     def _send_request(self, t: float, out: Tick) -> Tick:
         out.request_plan, out.request_id = True, self.requests.send(t)
+        if self._correcting and self.cfg.goal_tolerance is not None:
+            out.tolerance = self.cfg.correction_tolerance * self.cfg.goal_tolerance[0]
         return out
 
     def _at_goal(self, t: float) -> bool:
-        """True when a fresh target measurement lies within ``goal_stop_fraction`` of the goal tolerance."""
+        """True when a fresh target measurement lies within ``goal_stop_fraction`` of the goal tolerance and the
+        plan's end is no nearer the goal (a plan that ends at the goal is pushed to its end, slowing down)."""
         cfg = self.cfg
         if cfg.goal_tolerance is None or cfg.goal_stop_fraction <= 0 or self.last_target is None or self.goal is None:
             return False
         if t - self.last_target.stamp > cfg.goal_stop_age_s:
             return False
-        p, g = np.asarray(self.last_target.pose, float), np.asarray(self.goal, float)
-        dp, da = float(np.hypot(*(p[:2] - g[:2]))), abs(float(wrap_angle(p[2] - g[2])))
+        dp, da = goal_error(self.last_target.pose, self.goal)
         k = cfg.goal_stop_fraction
-        return dp <= k * cfg.goal_tolerance[0] and da <= k * cfg.goal_tolerance[1]
+        if dp > k * cfg.goal_tolerance[0] or da > k * cfg.goal_tolerance[1]:
+            return False
+        end_dp, end_da = goal_error(self.body.body_pose(self.executor.segments[-1].end[:3]), self.goal)
+        return not (end_dp < dp and end_da <= max(da, k * cfg.goal_tolerance[1]))
 
     def _goal_miss(self, pose=None) -> str:
         """How far ``pose`` (default: the last target measurement) is from the goal when beyond ``goal_tolerance``
@@ -347,17 +372,19 @@ class RunSupervisor:
         pose = self.last_target.pose if pose is None and self.last_target is not None else pose
         if self.cfg.goal_tolerance is None or pose is None or self.goal is None:
             return ""
-        p, g = np.asarray(pose, float), np.asarray(self.goal, float)
-        dp, da = float(np.hypot(*(p[:2] - g[:2]))), abs(float(wrap_angle(p[2] - g[2])))
-        tol_p, tol_a = self.cfg.goal_tolerance
-        if dp <= tol_p and da <= tol_a:
-            return ""
-        return f"{dp:.3f} m / {da:.3f} rad from the goal (tolerance {tol_p} m / {tol_a} rad)"
+        dp, da = goal_error(pose, self.goal)
+        tol = self.cfg.goal_tolerance
+        return "" if dp <= tol[0] and da <= tol[1] else describe_miss(dp, da, tol)
 
-    def _execution_failed(self, why: str) -> None:
+    def _keep_estimate(self) -> None:
+        """Keep the executor's estimate of the target (its model carried it through a blind push) for the clearing
+        motion, until a measurement newer than the newest one now replaces it."""
         ex = self.executor
         self._estimate = ex.estimator.pose if ex is not None and ex.estimator.started else None
         self._estimate_stamp = self.last_target.stamp if self.last_target is not None else -np.inf
+
+    def _execution_failed(self, why: str) -> None:
+        self._keep_estimate()
         self.executor = None
         if self.replans >= self.cfg.max_replans:
             return self._finish(RunState.FAILED, "replan_limit", f"{why}; {self.replans} replans used")
@@ -386,6 +413,10 @@ class RunSupervisor:
         if self.state is RunState.EXECUTING and self.executor is not None:
             return str(self.executor.phase)
         return {RunState.SUCCEEDED: "done", RunState.FAILED: "failed"}.get(self.state, str(self.state))
+
+
+#: the run states of a run under way (a stop or an abort ends them)
+_ACTIVE = (RunState.CLEARING, RunState.PLANNING, RunState.WAITING_PLAN, RunState.EXECUTING, RunState.VERIFYING)
 
 
 def _rod_stale_message(t: float, rod_stamp: float) -> str:

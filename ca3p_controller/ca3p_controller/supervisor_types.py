@@ -21,6 +21,7 @@ class RunState(enum.StrEnum):
     PLANNING = "planning"  # a /plan request is out
     WAITING_PLAN = "waiting_plan"  # the response came; waiting for the matching control sequence
     EXECUTING = "executing"
+    VERIFYING = "verifying"  # the plan has ended: the rod stopped out of the camera's view, a fresh pose judged
     SUCCEEDED = "succeeded"
     FAILED = "failed"
     STOPPED = "stopped"
@@ -60,10 +61,21 @@ class SupervisorConfig:
     #: and a new one is asked for; None: the plan's end is success
     goal_tolerance: tuple[float, float] | None = None
     #: while pushing, a fresh target measurement (at most ``goal_stop_age_s`` old) within this fraction of
-    #: ``goal_tolerance`` ends the plan early: the rod retreats and the run succeeds (the rest of the plan
-    #: could only carry the target out again); 0: never
+    #: ``goal_tolerance`` ends the plan early when the plan's end is no nearer the goal: the rod retreats and the
+    #: goal is judged (the rest of the plan could only carry the target out again); 0: never
     goal_stop_fraction: float = 0.7
     goal_stop_age_s: float = 0.2
+    #: m; a plan that ends this close to the goal but outside ``goal_tolerance`` has left an error its last push
+    #: could not remove (a lateral one): a short correcting plan, not a full replan, follows (farther: a replan)
+    near_goal_radius: float = 0.03
+    #: correcting plans per run; then, or when one brings the target no closer, the run ends ``goal_not_reached``
+    max_corrections: int = 3
+    #: a correcting plan's goal tolerance (the /plan request's), as a fraction of ``goal_tolerance``'s position:
+    #: the rest of the execution tolerance is left for the short push's tracking and perception error
+    correction_tolerance: float = 0.3
+    #: m; a correcting plan whose target path is longer is refused and asked for again (a correction moves the
+    #: target about ``near_goal_radius``, not around the table)
+    correction_horizon: float = 0.06
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
 
 
@@ -71,10 +83,12 @@ class SupervisorConfig:
 class Tick:
     """What the node does after a tick: send ``velocity``; call /plan if ``request_plan``.
 
-    ``request_id`` numbers that request; hand it back with its answer (:meth:`RunSupervisor.on_plan_answer`).
+    ``request_id`` numbers that request; hand it back with its answer (:meth:`RunSupervisor.on_plan_answer`);
+    ``tolerance`` goes into the request (a correcting plan's tight one).
     """
 
     velocity: np.ndarray
     request_plan: bool = False
     command: Command | None = None
     request_id: int = 0
+    tolerance: float = 0.0  #: m, the request's goal position tolerance (0: the planner's own)

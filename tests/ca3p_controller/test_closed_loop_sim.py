@@ -181,18 +181,22 @@ def test_a_face_switch_touches_no_other_body():
 
 @dataclass
 class Run:
-    """What a closed-loop run did: its result, the /plan answers (code, message), the final ground truth."""
+    """What a closed-loop run did: its result, the /plan answers (code, message), the final ground truth, the target
+    pose the supervisor judged last and the correcting plans it asked for."""
 
     result: str
     message: str
     answers: list = field(default_factory=list)
     truth: dict = field(default_factory=dict)
     sim_time: float = 0.0
+    judged: tuple | None = None
+    corrections: int = 0
 
 
-def closed_loop(scene, perceive, t_max: float, seed: int = 0) -> Run:
+def closed_loop(scene, perceive, t_max: float, seed: int = 0, **settings) -> Run:
     """Run ``scene`` (its poses are the ground truth at the start) to its goal; ``perceive(truth) -> target pose``
-    is the camera's view of the target from the ground-truth poses. Ends at the run's end or ``t_max`` sim s."""
+    is the camera's view of the target from the ground-truth poses; ``settings``: the planning service's
+    (:class:`ServiceSettings`). Ends at the run's end or ``t_max`` sim s."""
     body = PushedBody.target_of(scene)
     target = scene.target.name
     tol = scene.goal.execution_tolerance
@@ -200,7 +204,7 @@ def closed_loop(scene, perceive, t_max: float, seed: int = 0) -> Run:
                            marker_height=scene.target.height, goal_tolerance=(tol.position, tol.angle),
                            executor=ExecutorConfig(control_period=CONTROL_PERIOD))
     sup = RunSupervisor(body, max(b.height for b in scene.bodies), cfg)
-    service = PlanningService(scene, ServiceSettings(seed=seed, time_limit_s=30.0))
+    service = PlanningService(scene, ServiceSettings(seed=seed, time_limit_s=30.0, **settings))
     run = Run("", "")
     try:
         with SimWorld(scene, renderer="tiny") as w:
@@ -223,7 +227,7 @@ def closed_loop(scene, perceive, t_max: float, seed: int = 0) -> Run:
                 rod = w.rod_tip()
                 out = sup.tick(t, rod, frames, obstacles, last_stamp, t)
                 if out.request_plan:
-                    outcome = service.handle(out.request_id, None, scene.goal.pose, 0.0, now_s=t)
+                    outcome = service.handle(out.request_id, None, scene.goal.pose, out.tolerance, now_s=t)
                     run.answers.append((outcome.code, outcome.message))
                     plan = outcome.result.plan if outcome.result is not None else None
                     sup.on_plan_answer(None if plan is None else plan.plan_id, t, outcome.message, out.request_id)
@@ -238,8 +242,21 @@ def closed_loop(scene, perceive, t_max: float, seed: int = 0) -> Run:
             run.truth, run.sim_time = w.body_poses(), w.time
     finally:
         service.close()
-    run.result, run.message = sup.result, sup.message
+    run.result, run.message, run.corrections = sup.result, sup.message, sup.corrections
+    run.judged = sup.last_target.pose if sup.last_target is not None else None
     return run
+
+
+#: m: how far a body at rest may creep in the sim between the frame the goal is judged on and the end of a run
+REST_CREEP = 2e-4
+
+
+def _print_final(run: Run, final: np.ndarray, goal: np.ndarray) -> None:
+    dp, da = float(np.hypot(*(final[:2] - goal[:2]))), abs(float(wrap_angle(final[2] - goal[2])))
+    judged = np.asarray(run.judged, float)
+    print(f"final (ground truth) {final.round(4).tolist()}: {dp * 1e3:.1f} mm, {np.degrees(da):.1f} deg from the "
+          f"goal; judged {judged.round(4).tolist()} ({np.hypot(*(judged[:2] - final[:2])) * 1e3:.2f} mm from the "
+          f"truth); {run.corrections} correcting plans")
 
 
 #: ground truth at the end of the failed run (paper_scene3, seed 20), x, y, theta; the fixed bodies as in the file
@@ -273,8 +290,38 @@ def test_a_target_pressed_against_a_fixed_block_and_seen_3mm_inside_it_is_retrie
     final, goal = np.asarray(run.truth["target"]), np.asarray(scene.goal.pose)
     dp, da = float(np.hypot(*(final[:2] - goal[:2]))), abs(float(wrap_angle(final[2] - goal[2])))
     tol = scene.goal.execution_tolerance
-    print(f"final (ground truth) {final.round(4).tolist()}: {dp * 1e3:.1f} mm, {np.degrees(da):.1f} deg from the goal")
-    # The supervisor ends the run when its estimate is within the tolerance; that estimate is up to two camera
-    # periods old (one of latency, one between frames), over which the target moves at most push_speed.
-    latency_drift = ExecutorConfig().push_speed * 2.0 * CAMERA_PERIOD
-    assert dp <= tol.position + latency_drift and da <= tol.angle, (dp, da)
+    _print_final(run, final, goal)
+    # The goal is judged on a pose taken after the rod stopped, and at the goal (60 mm from cube_2) the camera sees
+    # the truth: the run ends within the execution tolerance, up to the bodies' creep at rest in the sim.
+    assert dp <= tol.position + REST_CREEP and da <= tol.angle, (dp, da)
+
+
+def _beside_the_goal(name: str, side: float):
+    """Scene ``name`` with the target at its goal's heading, ``side`` m to the left of the goal (perpendicular to
+    the goal heading): (the scene, the goal)."""
+    scene = load_scene(name)
+    goal = np.asarray(scene.goal.pose, float)
+    left = np.array([-np.sin(goal[2]), np.cos(goal[2])])
+    return scene.with_poses({scene.target.name: (*(goal[:2] + side * left), goal[2])}), goal
+
+
+@pytest.mark.parametrize("planner_tolerance", [0.0, 0.02], ids=["scene_tolerance", "planner_tolerance_20mm"])
+def test_b_a_target_15mm_to_the_side_of_its_goal_arrives_within_the_execution_tolerance(planner_tolerance):
+    """Issue 21, closed-loop test (b): paper_scene0 with the target at its goal's heading, 15 mm to the side of
+    the goal. Only a lateral push can remove that error; the run must end at the goal within the execution
+    tolerance (ground truth), not past it. The camera sees the ground truth. With the planner's goal tolerance
+    set to 20 mm (looser than the execution tolerance, 10 mm) the planner answers "already there" (a 1-step
+    plan): a correcting request with the tight tolerance then gets the push."""
+    scene, goal = _beside_the_goal("paper_scene0", 0.015)
+    run = closed_loop(scene, lambda truth: truth[scene.target.name], t_max=150.0, seed=0,
+                      position_tolerance=planner_tolerance)
+    print(f"{run.result}: {run.message}; {run.sim_time:.1f} sim s; answers: "
+          + "; ".join(f"{c.value}: {m}" for c, m in run.answers))
+    assert run.result == "success", f"{run.result}: {run.message}"
+    final = np.asarray(run.truth[scene.target.name])
+    dp, da = float(np.hypot(*(final[:2] - goal[:2]))), abs(float(wrap_angle(final[2] - goal[2])))
+    tol = scene.goal.execution_tolerance
+    _print_final(run, final, goal)
+    assert "measured after the rod stopped" in run.message  # judged on a pose taken with the rod stopped
+    assert run.corrections == (1 if planner_tolerance else 0)
+    assert dp <= tol.position + REST_CREEP and da <= tol.angle, (dp, da)

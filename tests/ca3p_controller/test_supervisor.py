@@ -185,7 +185,7 @@ def test_after_a_refused_request_the_rod_backs_off_and_the_view_is_cleared_befor
     out = loop.run_until(lambda o: heights.append(loop.plant.rod[2]) or o.request_plan, 10.0)
     assert out.request_plan and loop.requests == [1, 2]
     assert max(heights) >= HEIGHT + cfg.executor.clearance - 1e-3  # lifted off the bodies before asking again
-    assert loop.sup.last_target.stamp > t_refused and loop.sup.last_target.stamp >= loop.sup._clear_done
+    assert loop.sup.last_target.stamp > t_refused and loop.sup.last_target.stamp >= loop.sup._clearing.done
 
 
 def test_a_plan_whose_start_was_moved_out_of_a_fixed_block_is_executed():
@@ -279,7 +279,7 @@ def test_a_replan_first_takes_the_rod_out_of_the_cameras_view_and_waits_for_a_fr
     assert not rod_hides_point(rod, (0.25, 0.2, HEIGHT), CAMERA)
     assert np.hypot(rod[0] - 0.25, rod[1] - 0.2) == pytest.approx(cfg.view_distance, abs=1e-3)
     assert 0.0 <= rod[0] <= 0.5 and 0.0 <= rod[1] <= 0.5
-    assert sup.last_target.stamp >= sup._clear_done  # the request waited for a pose taken after the clearing
+    assert sup.last_target.stamp >= sup._clearing.done  # the request waited for a pose taken after the clearing
 
 
 def test_with_the_view_clear_the_request_waits_only_for_the_next_frame_and_not_forever():
@@ -338,14 +338,15 @@ def test_bad_goal_is_refused_with_a_clear_error():
 
 
 def test_a_plan_that_ends_off_the_goal_is_replanned_not_reported_as_success():
-    cfg = _config(goal_tolerance=(0.01, 0.1))
+    cfg = _config(goal_tolerance=(0.01, 0.1), near_goal_radius=0.02)
     loop = Loop(_plan(), cfg)
     end = np.asarray(loop.plan.steps[-1].pose, float)
-    loop.sup.set_goal(end + [0.0, 0.03, 0.0], loop.t)  # 3 cm beyond where the plan ends
+    loop.sup.set_goal(end + [0.0, 0.03, 0.0], loop.t)  # 3 cm beyond where the plan ends, beyond the near-goal radius
     assert loop.tick().request_plan
     assert loop.answer()
     out = loop.run_until(lambda o: loop.sup.state is not RunState.EXECUTING, 20.0)
-    assert out.command.phase is Phase.DONE
+    assert out.command.phase is Phase.DONE and loop.sup.state is RunState.VERIFYING  # judged on a fresh pose
+    loop.run_until(lambda o: loop.sup.state is not RunState.VERIFYING, 5.0)
     assert loop.sup.state is RunState.PLANNING and loop.sup.replans == 1 and loop.sup.result == ""
     assert "from the goal" in loop.sup.message
     # the executor ends a segment within its end tolerance (2 mm): the target is about 3 cm from the goal
@@ -353,7 +354,7 @@ def test_a_plan_that_ends_off_the_goal_is_replanned_not_reported_as_success():
     # the same run with the goal where the plan ends succeeds
     loop2 = _started(cfg)
     assert loop2.answer()
-    loop2.run_until(lambda o: loop2.sup.state is not RunState.EXECUTING, 20.0)
+    loop2.run_until(lambda o: loop2.sup.state not in (RunState.EXECUTING, RunState.VERIFYING), 20.0)
     assert loop2.sup.state is RunState.SUCCEEDED and loop2.sup.result == "success"
 
 
@@ -454,7 +455,7 @@ def test_a_target_at_the_goal_mid_plan_ends_the_plan_with_a_retreat_and_succeeds
     assert loop.tick().request_plan and loop.answer()
     phases = []
     loop.run_until(lambda o: not phases.append(o.command.phase if o.command else None)
-                   and loop.sup.state is not RunState.EXECUTING, 20.0)
+                   and loop.sup.state not in (RunState.EXECUTING, RunState.VERIFYING), 20.0)
     assert loop.sup.state is RunState.SUCCEEDED and loop.sup.result == "success", loop.sup.message
     assert Phase.RETREAT in phases and phases.index(Phase.RETREAT) > phases.index(Phase.PUSH)
     pose = loop.plant.pose
