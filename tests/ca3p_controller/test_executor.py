@@ -248,8 +248,9 @@ def test_rod_stuck_in_the_final_retreat_fails_with_blocked():
 
 def test_target_held_off_its_segment_end_fails_with_tracking_error_not_done():
     """After the nominal ends, the executor tracks the end state; a target (and rod) held ~10 mm short of it
-    fails after the settle time (the old executor moved on after 0.5 s and reported done from the wrong pose)."""
-    ex, plant = _setup(straight_plan(BODY, 0.1))
+    fails after the settle time (the old executor moved on after 0.5 s and reported done from the wrong pose).
+    The nominal keeps the push speed to its end (no arrival slow-down): 0.2 s before it is 10 mm short."""
+    ex, plant = _setup(straight_plan(BODY, 0.1), _cfg(arrival_distance=0.0))
     seg = ex.segments[0]
     t, cmd, held = 0.0, None, []
     while t < 30.0:
@@ -267,8 +268,9 @@ def test_target_held_off_its_segment_end_fails_with_tracking_error_not_done():
 
 
 def test_target_short_of_its_end_is_pushed_there_before_the_segment_ends():
-    """A target 4 mm short of the end at the nominal's end is pushed on until within the end tolerances."""
-    ex, plant = _setup(straight_plan(BODY, 0.1))
+    """A target 4 mm short of the end at the nominal's end is pushed on until within the end tolerances. The
+    nominal keeps the push speed to its end (no arrival slow-down): the set-back comes 0.1 s before it."""
+    ex, plant = _setup(straight_plan(BODY, 0.1), _cfg(arrival_distance=0.0))
     seg = ex.segments[0]
     kicked, ended = [], []
 
