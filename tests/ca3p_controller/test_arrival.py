@@ -177,3 +177,18 @@ def test_a_one_step_plan_near_the_goal_but_outside_the_tolerance_is_followed_by_
     assert out.tolerance == pytest.approx(0.3 * TOL[0])
     loop.answer(dataclasses.replace(one, plan_id=one.plan_id + 1))  # the same answer again: no progress
     assert sup.state is RunState.FAILED and sup.result == "goal_not_reached" and "made no progress" in sup.message
+
+
+def test_a_plan_that_ends_at_the_goal_is_pushed_to_its_end_not_stopped_short():
+    """The early stop (a fresh pose within ``goal_stop_fraction`` of the tolerance) is for a plan whose end is no
+    nearer the goal; a plan that ends at the goal is pushed there, slowing down, and ends near it."""
+    loop = Loop(straight_plan(BODY, 0.1), _config(goal_tolerance=TOL))
+    goal = np.asarray(loop.plan.steps[-1].pose, float)
+    loop.sup.set_goal(goal, loop.t)
+    assert loop.tick().request_plan and loop.answer()
+    messages = []
+    loop.run_until(lambda o: messages.append(loop.sup.message)
+                   or loop.sup.state not in (RunState.EXECUTING, RunState.VERIFYING), 20.0)
+    assert loop.sup.state is RunState.SUCCEEDED, loop.sup.message
+    assert not any("the target is at the goal: retreating" in m for m in messages)
+    assert np.hypot(*(loop.plant.pose[:2] - goal[:2])) < 0.003  # not 0.7 x 10 mm short
