@@ -191,6 +191,7 @@ class Run:
     sim_time: float = 0.0
     judged: tuple | None = None
     corrections: int = 0
+    events: list = field(default_factory=list)  #: (sim s, run state, message) at each change of state
 
 
 def closed_loop(scene, perceive, t_max: float, seed: int = 0, **settings) -> Run:
@@ -226,6 +227,8 @@ def closed_loop(scene, perceive, t_max: float, seed: int = 0, **settings) -> Run
                     next_cam += CAMERA_PERIOD
                 rod = w.rod_tip()
                 out = sup.tick(t, rod, frames, obstacles, last_stamp, t)
+                if not run.events or run.events[-1][1] is not sup.state:
+                    run.events.append((round(t, 2), sup.state, sup.message))
                 if out.request_plan:
                     outcome = service.handle(out.request_id, None, scene.goal.pose, out.tolerance, now_s=t)
                     run.answers.append((outcome.code, outcome.message))
@@ -282,6 +285,7 @@ def test_a_target_pressed_against_a_fixed_block_and_seen_3mm_inside_it_is_retrie
     run = closed_loop(scene, perceive, t_max=150.0, seed=0)  # the sweep's budget of a run (issue 21)
     print(f"{run.result}: {run.message}; {run.sim_time:.1f} sim s; answers: "
           + "; ".join(f"{c.value}: {m}" for c, m in run.answers))
+    print("\n".join(f"  {t:6.2f} s {state}: {m}" for t, state, m in run.events))
     first_code, first_message = run.answers[0]
     assert first_code is PlanCode.OK and "overlapped the fixed obstacle(s) 'cube_2' by 3.0 mm" in first_message, (
         run.answers[0])
