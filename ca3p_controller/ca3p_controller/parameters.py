@@ -40,7 +40,7 @@ TABLE = ParamTable(NODE_NAME, (
     Param("max_lag", _E.max_lag, "tracking errors are measured to the nearest nominal point at most this far behind "
           "the nominal's clock (0 = to the clock's)", "s", 0.0, 60.0),
     Param("goal_stop_fraction", _S.goal_stop_fraction, "a fresh target pose within this fraction of the execution "
-          "tolerance ends the plan early, unless the plan's end is nearer the goal (0 = never)", "", 0.0, 1.0),
+          "tolerance ends the plan early (0 = never)", "", 0.0, 1.0),
     Param("near_goal_radius", _S.near_goal_radius, "a plan that ends this close to the goal, outside the execution "
           "tolerance, is followed by a correcting plan rather than a replan", "m", 0.0, 1.0),
     Param("max_corrections", _S.max_corrections, "correcting plans per run before it ends goal_not_reached (each "
@@ -48,7 +48,7 @@ TABLE = ParamTable(NODE_NAME, (
     Param("correction_tolerance", _S.correction_tolerance, "goal tolerance of a correcting plan's request, as a "
           "fraction of the execution tolerance's position", "", 0.05, 1.0),
     Param("correction_horizon", _S.correction_horizon, "longest target path of a correcting plan; a longer one is "
-          "refused and asked for again", "m", 0.005, 1.0),
+          "refused and asked for again (it counts as a correction)", "m", 0.005, 1.0),
     Param("max_replans", _S.max_replans, "replans per run (after execution failures) before the run fails", "",
           0, 100),
     Param("max_plan_failures", _S.max_plan_failures, "failed /plan answers per run before the run fails", "",

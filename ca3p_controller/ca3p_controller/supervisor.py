@@ -30,10 +30,11 @@ before a request, and the first target measurement taken after it stopped is jud
 (:func:`~ca3p_controller.arrival.judge_arrival`), not the older one the push ended on: within ``goal_tolerance``
 the run succeeds; within ``near_goal_radius`` of the goal a short *correcting* plan is asked for from that pose
 (the request's goal tolerance ``correction_tolerance`` x the execution tolerance; a plan whose target path is
-longer than ``correction_horizon`` is refused), at most ``max_corrections`` of them, each of which must bring the
-target closer, else the run fails with ``goal_not_reached``; farther out, a replan. A fresh measurement within
-``goal_stop_fraction`` of the tolerance while pushing ends the plan there (retreat, then the same check) when
-the plan's end is no nearer the goal, since the rest of the plan could only carry the target out again. A 1-step
+longer than ``correction_horizon`` is refused and counts as one; with none left, a replan), at most
+``max_corrections`` of them, each of which must bring the target closer, else the run fails with
+``goal_not_reached``; farther out, a replan. A fresh measurement within ``goal_stop_fraction`` of the tolerance
+while pushing ends the plan there (retreat, then the same check), since the rest of the plan could only carry the
+target out again (it arrives slowly: the push slows down over the plan's last ``arrival_distance``). A 1-step
 plan (the planner's answer to a goal the target already meets) is success without executing anything when the
 target is within ``goal_tolerance``, and is refused otherwise.
 
@@ -138,8 +139,7 @@ class RunSupervisor:
         try:
             check_control_sequence(plan, self.body)
             if self._correcting and path_length(plan) > self.cfg.correction_horizon:
-                raise PlanRejected(f"correcting plan {plan.plan_id}: its target path is {path_length(plan):.3f} m, "
-                                   f"longer than correction_horizon {self.cfg.correction_horizon} m")
+                return self._correction_too_long(plan)
             if len(plan.steps) < 2:
                 miss = self._goal_miss(target_pose)
                 if not miss:
@@ -332,6 +332,21 @@ class RunSupervisor:
             self.state, self.requests.pending, self.message = RunState.PLANNING, True, f"{what}: {a.reason}"
         return True
 
+    def _correction_too_long(self, plan: Plan) -> bool:
+        """Refuse a correcting plan longer than ``correction_horizon``: ask for another (it counts as a correction),
+        or, with the corrections used up, replan with the planner's own tolerance. False (not executed)."""
+        cfg = self.cfg
+        why = (f"correcting plan {plan.plan_id} refused: its target path is {path_length(plan):.3f} m, longer than "
+               f"correction_horizon {cfg.correction_horizon} m")
+        if self.corrections < cfg.max_corrections:
+            self.corrections += 1
+            self._ask_for_plan()
+            self.message = f"{why}; asking for another ({self.corrections}/{cfg.max_corrections})"
+        else:
+            self._correcting = False
+            self._execution_failed(f"{why}, after {cfg.max_corrections} correcting plans")
+        return False
+
     def _target_guess(self):
         """Where the target is thought to be: the failed executor's estimate (its model carried it through a
         blind push) when newer than the last measurement, else the last measurement (None: never seen)."""
@@ -352,8 +367,7 @@ class RunSupervisor:
         return out
 
     def _at_goal(self, t: float) -> bool:
-        """True when a fresh target measurement lies within ``goal_stop_fraction`` of the goal tolerance and the
-        plan's end is no nearer the goal (a plan that ends at the goal is pushed to its end, slowing down)."""
+        """True when a fresh target measurement lies within ``goal_stop_fraction`` of the goal tolerance."""
         cfg = self.cfg
         if cfg.goal_tolerance is None or cfg.goal_stop_fraction <= 0 or self.last_target is None or self.goal is None:
             return False
@@ -361,10 +375,7 @@ class RunSupervisor:
             return False
         dp, da = goal_error(self.last_target.pose, self.goal)
         k = cfg.goal_stop_fraction
-        if dp > k * cfg.goal_tolerance[0] or da > k * cfg.goal_tolerance[1]:
-            return False
-        end_dp, end_da = goal_error(self.body.body_pose(self.executor.segments[-1].end[:3]), self.goal)
-        return not (end_dp < dp and end_da <= max(da, k * cfg.goal_tolerance[1]))
+        return dp <= k * cfg.goal_tolerance[0] and da <= k * cfg.goal_tolerance[1]
 
     def _goal_miss(self, pose=None) -> str:
         """How far ``pose`` (default: the last target measurement) is from the goal when beyond ``goal_tolerance``

@@ -61,8 +61,8 @@ class SupervisorConfig:
     #: and a new one is asked for; None: the plan's end is success
     goal_tolerance: tuple[float, float] | None = None
     #: while pushing, a fresh target measurement (at most ``goal_stop_age_s`` old) within this fraction of
-    #: ``goal_tolerance`` ends the plan early when the plan's end is no nearer the goal: the rod retreats and the
-    #: goal is judged (the rest of the plan could only carry the target out again); 0: never
+    #: ``goal_tolerance`` ends the plan early: the rod retreats and the goal is judged (the rest of the plan
+    #: could only carry the target out again); 0: never
     goal_stop_fraction: float = 0.7
     goal_stop_age_s: float = 0.2
     #: m; a plan that ends this close to the goal but outside ``goal_tolerance`` has left an error its last push
@@ -73,8 +73,8 @@ class SupervisorConfig:
     #: a correcting plan's goal tolerance (the /plan request's), as a fraction of ``goal_tolerance``'s position:
     #: the rest of the execution tolerance is left for the short push's tracking and perception error
     correction_tolerance: float = 0.3
-    #: m; a correcting plan whose target path is longer is refused and asked for again (a correction moves the
-    #: target about ``near_goal_radius``, not around the table)
+    #: m; a correcting plan whose target path is longer is refused and asked for again, counting as a correction
+    #: (a correction moves the target about ``near_goal_radius``, not around the table)
     correction_horizon: float = 0.06
     executor: ExecutorConfig = field(default_factory=ExecutorConfig)
 

@@ -135,16 +135,21 @@ def test_corrections_are_bounded():
     assert "after 3 correcting plans" in sup.message and sup.replans == 0
 
 
-def test_a_correcting_plan_longer_than_the_horizon_is_refused_and_asked_for_again():
+def test_a_correcting_plan_longer_than_the_horizon_is_refused_and_asked_for_again_then_a_replan():
+    """Each refusal counts as a correction (not a replan: refusals must not use up the run's replans); with the
+    corrections used up the run replans with the planner's own tolerance."""
     loop, goal, _ = _ended_beside_the_goal()
     sup = loop.sup
-    loop.run_until(lambda o: o.request_plan, 5.0)
-    long = _correcting_push(loop, goal, 2_000_000_003, 0.1)
-    assert path_length(long) > sup.cfg.correction_horizon
-    assert not loop.answer(long)
-    assert "longer than correction_horizon" in sup.message and sup.executor is None
+    for k in range(1, 4):
+        out = loop.run_until(lambda o: o.request_plan, 5.0)
+        assert out.tolerance == pytest.approx(0.3 * TOL[0]) and sup.corrections == k  # a correcting request
+        long = _correcting_push(loop, goal, 2_000_000_003 + k, 0.1)
+        assert path_length(long) > sup.cfg.correction_horizon
+        assert not loop.answer(long)
+        assert "longer than correction_horizon" in sup.message and sup.executor is None
+        assert sup.replans == (1 if k == 3 else 0), sup.message  # the third refusal uses up the corrections
     out = loop.run_until(lambda o: o.request_plan, 5.0)
-    assert out.tolerance == pytest.approx(0.3 * TOL[0]) and sup.corrections == 1  # still a correcting request
+    assert out.tolerance == 0.0 and sup.replans == 1 and "after 3 correcting plans" in sup.message, sup.message
 
 
 def test_the_goal_is_judged_only_on_a_pose_taken_after_the_rod_stopped():
@@ -178,17 +183,3 @@ def test_a_one_step_plan_near_the_goal_but_outside_the_tolerance_is_followed_by_
     loop.answer(dataclasses.replace(one, plan_id=one.plan_id + 1))  # the same answer again: no progress
     assert sup.state is RunState.FAILED and sup.result == "goal_not_reached" and "made no progress" in sup.message
 
-
-def test_a_plan_that_ends_at_the_goal_is_pushed_to_its_end_not_stopped_short():
-    """The early stop (a fresh pose within ``goal_stop_fraction`` of the tolerance) is for a plan whose end is no
-    nearer the goal; a plan that ends at the goal is pushed there, slowing down, and ends near it."""
-    loop = Loop(straight_plan(BODY, 0.1), _config(goal_tolerance=TOL))
-    goal = np.asarray(loop.plan.steps[-1].pose, float)
-    loop.sup.set_goal(goal, loop.t)
-    assert loop.tick().request_plan and loop.answer()
-    messages = []
-    loop.run_until(lambda o: messages.append(loop.sup.message)
-                   or loop.sup.state not in (RunState.EXECUTING, RunState.VERIFYING), 20.0)
-    assert loop.sup.state is RunState.SUCCEEDED, loop.sup.message
-    assert not any("the target is at the goal: retreating" in m for m in messages)
-    assert np.hypot(*(loop.plant.pose[:2] - goal[:2])) < 0.003  # not 0.7 x 10 mm short
