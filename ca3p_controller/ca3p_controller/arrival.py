@@ -43,6 +43,12 @@ def goal_error(pose, goal) -> tuple[float, float]:
     return float(np.hypot(*(p[:2] - g[:2]))), abs(float(wrap_angle(p[2] - g[2])))
 
 
+def within(pose, goal, tolerance: tuple[float, float], fraction: float = 1.0) -> bool:
+    """True when ``pose`` is within ``fraction`` x ``tolerance`` (position m, angle rad) of ``goal``."""
+    dp, da = goal_error(pose, goal)
+    return dp <= fraction * tolerance[0] and da <= fraction * tolerance[1]
+
+
 def describe_miss(position_error: float, angle_error: float, tolerance: tuple[float, float]) -> str:
     """``"0.012 m / 0.010 rad from the goal (tolerance 0.01 m / 0.1 rad)"``."""
     return (f"{position_error:.3f} m / {angle_error:.3f} rad from the goal "

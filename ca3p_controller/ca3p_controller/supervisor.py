@@ -53,7 +53,7 @@ from ca3p_msgs_py.mechanics import PushedBody
 from ca3p_msgs_py.plan import Plan
 from ca3p_msgs_py.stamps import time_base_hint
 
-from .arrival import Verdict, describe_miss, goal_error, judge_arrival, path_length
+from .arrival import Verdict, describe_miss, goal_error, judge_arrival, path_length, within
 from .execution_types import Measurement, Phase
 from .executor import PlanExecutor
 from .plan_check import PlanRejected, check_control_sequence
@@ -141,15 +141,18 @@ class RunSupervisor:
             if self._correcting and path_length(plan) > self.cfg.correction_horizon:
                 return self._correction_too_long(plan)
             if len(plan.steps) < 2:
-                miss = self._goal_miss(target_pose)
-                if not miss:
+                tol = self.cfg.goal_tolerance
+                if target_pose is None and self.last_target is not None:
+                    target_pose = self.last_target.pose
+                if tol is None or target_pose is None or within(target_pose, self.goal, tol):
                     self._finish(RunState.SUCCEEDED, "success", f"the target is already at the goal (plan "
                                                                 f"{plan.plan_id} has 1 step): nothing to execute")
                     return True
                 # the planner's tolerance is looser than the execution tolerance: near the goal, a correcting plan
                 if self._arrival(target_pose, f"plan {plan.plan_id} has 1 step", replan=False):
                     return self.state is not RunState.FAILED
-                raise PlanRejected(f"plan has 1 step, nothing to execute, but the target is {miss}")
+                raise PlanRejected(f"plan has 1 step, nothing to execute, but the target is "
+                                   f"{describe_miss(*goal_error(target_pose, self.goal), tol)}")
             executor = PlanExecutor(self.body, plan, self.object_height, self.cfg.executor,
                                     expected_plan_id=self.requests.expected_plan_id)
             executor.start(self.exec_time(t), target_pose, rod)
@@ -373,19 +376,7 @@ class RunSupervisor:
             return False
         if t - self.last_target.stamp > cfg.goal_stop_age_s:
             return False
-        dp, da = goal_error(self.last_target.pose, self.goal)
-        k = cfg.goal_stop_fraction
-        return dp <= k * cfg.goal_tolerance[0] and da <= k * cfg.goal_tolerance[1]
-
-    def _goal_miss(self, pose=None) -> str:
-        """How far ``pose`` (default: the last target measurement) is from the goal when beyond ``goal_tolerance``
-        ("" when within it, or when there is nothing to check)."""
-        pose = self.last_target.pose if pose is None and self.last_target is not None else pose
-        if self.cfg.goal_tolerance is None or pose is None or self.goal is None:
-            return ""
-        dp, da = goal_error(pose, self.goal)
-        tol = self.cfg.goal_tolerance
-        return "" if dp <= tol[0] and da <= tol[1] else describe_miss(dp, da, tol)
+        return within(self.last_target.pose, self.goal, cfg.goal_tolerance, cfg.goal_stop_fraction)
 
     def _keep_estimate(self) -> None:
         """Keep the executor's estimate of the target (its model carried it through a blind push) for the clearing
