@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import pytest
 from ca3p_controller.executor import ExecutorConfig, Measurement, Phase, PlanExecutor
+from ca3p_controller.mpc import MPCConfig
 from ca3p_controller.retime import segments_from_plan
 from ca3p_controller.supervisor import Frame, RunState, RunSupervisor, SupervisorConfig
 from ca3p_msgs_py.errors import PlanCode
@@ -36,6 +37,11 @@ pytestmark = pytest.mark.slow
 
 CONTROL_PERIOD = 0.04  #: s, 25 Hz
 CAMERA_PERIOD = 0.08  #: s, 12.5 Hz; each frame reaches the controller one camera period after capture
+
+
+def _executor_config() -> ExecutorConfig:
+    """The controller's defaults, but OSQP's wall-clock limits never bind: the machine's load cannot change a run."""
+    return ExecutorConfig(control_period=CONTROL_PERIOD, mpc=MPCConfig(time_limit=1.0, tick_budget=10.0))
 
 
 @dataclass
@@ -130,7 +136,7 @@ def test_first_face_segment_of_a_paper_plan_is_tracked_within_5mm_rms():
     seg = segments_from_plan(plan, _body(scene), 0.05)[0]
     sub = _sub_plan(plan, *seg.steps)
     assert len(sub.steps) >= 10, "the segment must be a real push, not a single step"
-    cfg = ExecutorConfig(control_period=CONTROL_PERIOD)
+    cfg = _executor_config()
     log, cmd = _run(scene, sub, cfg, t_max=seg.duration + 15.0)
     assert cmd.phase is Phase.DONE, f"execution ended {cmd.phase}: {cmd.failure} {cmd.message}"
     _assert_speed_limits(log, cfg)
@@ -155,7 +161,7 @@ def test_a_face_switch_touches_no_other_body():
     assert len(segs) >= 2 and segs[0].face != segs[1].face
     a, b = segs[1].steps
     sub = _sub_plan(plan, segs[0].steps[0], min(b, a + 4))  # the first segment, the switch, 4 steps after it
-    cfg = ExecutorConfig(control_period=CONTROL_PERIOD)
+    cfg = _executor_config()
     log, cmd = _run(scene, sub, cfg, t_max=30.0)
     assert cmd.phase is Phase.DONE, f"execution ended {cmd.phase}: {cmd.failure} {cmd.message}"
     _assert_speed_limits(log, cfg)
@@ -203,7 +209,7 @@ def closed_loop(scene, perceive, t_max: float, seed: int = 0, **settings) -> Run
     tol = scene.goal.execution_tolerance
     cfg = SupervisorConfig(workspace=(tuple(scene.workspace_x), tuple(scene.workspace_y)),
                            marker_height=scene.target.height, goal_tolerance=(tol.position, tol.angle),
-                           executor=ExecutorConfig(control_period=CONTROL_PERIOD))
+                           executor=_executor_config())
     sup = RunSupervisor(body, max(b.height for b in scene.bodies), cfg)
     service = PlanningService(scene, ServiceSettings(seed=seed, time_limit_s=30.0, **settings))
     run = Run("", "")
