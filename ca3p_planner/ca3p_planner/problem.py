@@ -15,11 +15,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from ca3p_msgs_py.errors import PlanCode, PlanningError
-from ca3p_msgs_py.geometry import penetration_depth
+from ca3p_msgs_py.geometry import EPS, penetration_depth
 from ca3p_msgs_py.scene import FIXED, Scene, Tolerance
 from ca3p_msgs_py.scene_io import target_placement_problem
 from ca3p_msgs_py.tabletop import Tabletop, active_tabletop
-from ca3p_msgs_py.tolerances import FIXED_OVERLAP, START_OVERLAP
+from ca3p_msgs_py.tolerances import START_OVERLAP
 
 from .collision import pad_polygons, sat_penetration
 
@@ -141,7 +141,9 @@ def resolve_start(scene: Scene, start, tolerance: float) -> tuple[tuple[float, f
         return sat_penetration(blocks, np.broadcast_to(poly, (len(fixed), *poly.shape)))
 
     d0, _ = depths_at(poly0)
-    over = {b.name: float(d) for b, d in zip(fixed, d0, strict=True) if d > FIXED_OVERLAP}
+    # every overlap the placement check refuses (polygons_overlap's margin), however small: one below the planner's
+    # contact round-off (FIXED_OVERLAP) left unresolved would be an invalid_start on every replan
+    over = {b.name: float(d) for b, d in zip(fixed, d0, strict=True) if d > EPS}
     if not over:
         return start, {}
     offset = np.zeros(2)

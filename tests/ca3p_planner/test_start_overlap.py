@@ -121,3 +121,18 @@ def test_the_planning_service_says_in_its_status_that_it_planned_from_the_resolv
         assert refused.code is PlanCode.INVALID_START and "cube_2" in refused.message
     finally:
         service.close()
+
+
+@pytest.mark.parametrize("depth", [2e-6, 4e-5, 0.9 * FIXED_OVERLAP])
+def test_a_start_a_hair_inside_a_fixed_block_is_planned_from(depth):
+    """Below FIXED_OVERLAP (the planner's own contact round-off) the start was neither resolved nor accepted: the
+    placement check refused it as invalid_start, every replan again (a closed run saw 0.04 mm into a block)."""
+    scene, start = _scene_with_target_into_cube_2(depth)
+    problem = make_problem(scene)
+    assert penetration_depth(scene.target.polygon(problem.start), scene.body("cube_2").polygon()) <= 0.0
+    assert problem.resolution is not None and problem.resolution.shift == pytest.approx(depth, abs=1e-5)
+    if depth == 4e-5:  # the closed run's depth: a plan, which the validator accepts on the perceived scene
+        result = plan(scene, "ca3p", PlannerOptions(seed=0, time_limit=30.0))
+        assert result.plan is not None, result.stats
+        report = validate_plan(result.plan, scene)
+        assert report.ok, report.summary()
