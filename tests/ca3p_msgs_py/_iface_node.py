@@ -8,10 +8,11 @@ Prints ``ready`` once both exist; runs until SIGINT.
 
 import rclpy
 from ca3p_msgs_py.ros.qos import LATCHED_QOS
+from ca3p_msgs_py.ros.spin import spin_until_shutdown
 from geometry_msgs.msg import TransformStamped
 from nav2_msgs.action import ComputePathToPose
 from rclpy.action import ActionServer
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import SingleThreadedExecutor
 from tf2_msgs.msg import TFMessage
 
 
@@ -37,10 +38,10 @@ def main() -> None:
     pub.publish(TFMessage(transforms=[transform]))
     ActionServer(node, ComputePathToPose, "ca3p_test/compute_path_to_pose", execute)
     print("ready", flush=True)
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        spin_until_shutdown(executor)  # Ctrl-C, SIGTERM or shutdown: a clean end
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -5,8 +5,9 @@ import sys
 import rclpy
 from ca3p_msgs_py.codecs.scene_markers import scene_to_markers
 from ca3p_msgs_py.ros.qos import qos_for
+from ca3p_msgs_py.ros.spin import spin_until_shutdown
 from ca3p_msgs_py.scene_io import load_scene
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import SingleThreadedExecutor
 from visualization_msgs.msg import MarkerArray
 
 from ca3p_msgs_py import names
@@ -30,10 +31,9 @@ def main() -> int:
     pub = node.create_publisher(MarkerArray, names.SCENE_STATE, qos_for(names.SCENE_STATE))
     node.create_timer(0.1, lambda: pub.publish(msg))
     print("publishing", len(msg.markers), "markers", flush=True)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    spin_until_shutdown(executor)  # Ctrl-C, SIGTERM or shutdown: a clean end (the test asserts exit 0)
     node.destroy_node()
     rclpy.try_shutdown()
     print("stopped cleanly", flush=True)

@@ -45,9 +45,7 @@ def run_node(make_node: Callable, argv=None, *, threads: int = 1, usage: str = "
     executor = MultiThreadedExecutor(num_threads=threads) if threads > 1 else SingleThreadedExecutor()
     executor.add_node(node)
     try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        spin_until_shutdown(executor)
     finally:
         if on_exit is not None:
             try:
@@ -58,3 +56,20 @@ def run_node(make_node: Callable, argv=None, *, threads: int = 1, usage: str = "
         executor.shutdown()
         rclpy.try_shutdown()
     return 0
+
+
+def spin_until_shutdown(executor) -> None:
+    """``executor.spin()`` until Ctrl-C, SIGTERM or shutdown, each a clean end.
+
+    rclpy's signal handler shuts the context down from another thread: where that lands while the executor builds
+    its wait set, ``spin`` raises ``RCLError`` ("the given context is not valid") rather than
+    ``ExternalShutdownException``. With the context shut down that is the same clean end; any other error is raised.
+    """
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except Exception:
+        if executor.context.ok():
+            raise
+
