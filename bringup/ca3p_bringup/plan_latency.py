@@ -19,7 +19,6 @@ import json  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
 import tempfile  # noqa: E402
-import threading  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -52,6 +51,7 @@ def main(argv=None) -> int:
     import rclpy
     from ca3p_msgs_py.codecs.plan_request import make_plan_request
     from ca3p_msgs_py.ros.qos import SERVICE_QOS
+    from ca3p_msgs_py.ros.spin import SpinThread
     from nav_msgs.srv import GetPlan
     from rclpy.executors import SingleThreadedExecutor
 
@@ -71,7 +71,7 @@ def main(argv=None) -> int:
         client = node.create_client(GetPlan, names.PLAN_SERVICE, qos_profile=SERVICE_QOS)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        threading.Thread(target=executor.spin, daemon=True).start()
+        spin = SpinThread(executor)
         try:
             wait_until(client.service_is_ready, 60.0, "the /plan service", group.logs)
             for k in range(args.requests):
@@ -83,7 +83,7 @@ def main(argv=None) -> int:
                 rows.append({"request": k, "seed": args.seed + k, "seconds": seconds, "poses": poses})
                 print(f"request {k:2d} (seed {args.seed + k}): {seconds:6.3f} s, {poses} poses", file=sys.stderr)
         finally:
-            executor.shutdown()
+            spin.stop()
             node.destroy_node()
             rclpy.try_shutdown(context=context)
     times = [r["seconds"] for r in rows]

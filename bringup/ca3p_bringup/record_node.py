@@ -51,6 +51,7 @@ import time
 import rclpy
 from ca3p_msgs_py.environment import apply_to_current_process
 from ca3p_msgs_py.process import StopEvent
+from ca3p_msgs_py.ros.spin import SpinThread
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -263,22 +264,13 @@ class BackgroundRecording:
         self.node = RecordNode(path, topics, context=context, **kwargs)
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
-        self._stop = threading.Event()
-        self.thread = threading.Thread(target=self._spin, name="ca3p_recorder", daemon=True)
-        self.thread.start()
-
-    def _spin(self) -> None:
-        while not self._stop.is_set() and self.executor.context.ok():
-            self.executor.spin_once(timeout_sec=0.1)
+        self.spin = SpinThread(self.executor, name="ca3p_recorder")
 
     def stop(self) -> None:
         """Stop spinning, close the recording and destroy the node."""
-        self._stop.set()
-        self.thread.join(timeout=5.0)
+        self.spin.stop()
         self.node.close()
-        self.executor.remove_node(self.node)
         self.node.destroy_node()
-        self.executor.shutdown(timeout_sec=1.0)
 
     def __enter__(self) -> BackgroundRecording:
         return self

@@ -12,7 +12,6 @@ ignored), the pusher commands are non-zero and the status phases go approach -> 
 
 from __future__ import annotations
 
-import threading
 import time
 from pathlib import Path
 
@@ -49,6 +48,7 @@ class Probe:
     """The test's node (own context, spun in a thread): what the three nodes say, and the test's inputs."""
 
     def __init__(self, scene):
+        from ca3p_msgs_py.ros.spin import SpinThread
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseStamped, TwistStamped
         from nav_msgs.msg import Path
@@ -79,8 +79,7 @@ class Probe:
         self.pause_client = n.create_client(SetBool, names.CONTROLLER_PAUSE)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(n)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spin = SpinThread(self.executor)
 
     def _on_diag(self, msg):
         st = find_status(msg, STATUS)
@@ -135,7 +134,7 @@ class Probe:
         self.control_pub.publish(plan_to_trajectory(synthetic_plan(scene, plan_id=plan_id), scene))
 
     def close(self):
-        self.executor.shutdown()
+        self.spin.stop()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 

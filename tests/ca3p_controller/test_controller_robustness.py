@@ -10,7 +10,6 @@ an exception.
 
 from __future__ import annotations
 
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -75,6 +74,7 @@ class Probe:
     pose, the planner's paths; optionally a ``/plan`` service that answers request k with ``answers[k]``."""
 
     def __init__(self, scene, serve_plan: bool = False):
+        from ca3p_msgs_py.ros.spin import SpinThread
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseStamped, TwistStamped
         from nav_msgs.msg import Path as PathMsg
@@ -107,8 +107,7 @@ class Probe:
             n.create_service(GetPlan, names.PLAN_SERVICE, self._on_plan)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(n)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spin = SpinThread(self.executor)
 
     def _on_diag(self, msg):
         st = find_status(msg, STATUS)
@@ -142,7 +141,7 @@ class Probe:
         return future.result()
 
     def close(self):
-        self.executor.shutdown()
+        self.spin.stop()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
 

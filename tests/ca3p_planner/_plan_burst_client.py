@@ -22,6 +22,7 @@ from pathlib import Path
 import rclpy
 from ca3p_msgs_py.codecs.diagnostics import PLANNER_STATUS_NAME, find_status, values_from_status
 from ca3p_msgs_py.codecs.plan_request import make_plan_request
+from ca3p_msgs_py.ros.spin import SpinThread
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.srv import GetPlan
 from rclpy.executors import SingleThreadedExecutor
@@ -63,8 +64,7 @@ def main() -> int:
     client = node.create_client(GetPlan, names.PLAN_SERVICE)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
+    spin = SpinThread(executor)
     try:
         if not client.wait_for_service(timeout_sec=60.0):
             print("ERROR: /plan did not appear", flush=True)
@@ -106,7 +106,7 @@ def main() -> int:
         print("RESULT " + json.dumps({"answers": sum(f.done() for f in futures), "requests": requests}), flush=True)
         return 0
     finally:
-        executor.shutdown()
+        spin.stop()
         node.destroy_node()
         rclpy.try_shutdown()
 

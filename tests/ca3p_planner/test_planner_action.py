@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 import re
-import threading
 import time
 
 import pytest
@@ -30,6 +29,7 @@ class ActionProbe:
 
     def __init__(self):
         import rclpy
+        from ca3p_msgs_py.ros.spin import SpinThread
         from diagnostic_msgs.msg import DiagnosticArray
         from nav2_msgs.action import ComputePathToPose
         from nav_msgs.srv import GetPlan
@@ -47,8 +47,7 @@ class ActionProbe:
                                                       qos_for(names.DIAGNOSTICS))
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spin = SpinThread(self.executor)
 
     def _on_diag(self, msg):
         st = find_status(msg, PLANNER_STATUS_NAME)
@@ -99,8 +98,8 @@ class ActionProbe:
         self.node.destroy_client(cli)
 
     def close(self):
+        self.spin.stop()
         self.client.destroy()
-        self.executor.shutdown()
         self.node.destroy_node()
         self.rclpy.try_shutdown(context=self.context)
 

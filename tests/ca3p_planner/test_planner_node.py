@@ -6,7 +6,6 @@ import math
 import re
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -33,6 +32,7 @@ class Client:
     """A client node in the test process: publishes the scene, calls /plan, collects outputs."""
 
     def __init__(self, scene, scene_topic=names.SCENE_STATE, service=names.PLAN_SERVICE):
+        from ca3p_msgs_py.ros.spin import SpinThread
         from diagnostic_msgs.msg import DiagnosticArray
         from nav_msgs.srv import GetPlan
         from rclpy.executors import SingleThreadedExecutor
@@ -51,8 +51,7 @@ class Client:
         self.node.create_timer(0.1, self._publish_scene)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spin = SpinThread(self.executor)
 
     def _on_diag(self, msg):
         st = find_status(msg, PLANNER_STATUS_NAME)
@@ -88,7 +87,7 @@ class Client:
         return future.result(), self.statuses[-1]
 
     def close(self):
-        self.executor.shutdown()
+        self.spin.stop()
         self.node.destroy_node()
 
 

@@ -32,10 +32,14 @@ factor 1; the controller plans and tracks on perception's ``/scene/state`` (the 
    ``ca3p-perception-node`` (``use_sim_time``, the bringup's parameters) whose ``scene/state`` a second
    ``ca3p-record`` records: at least :data:`MIN_MATCHED_FRAMES` image stamps appear in both, and at
    each every body measured in that frame has the same pose within :data:`POSE_TOL_M` /
-   :data:`POSE_TOL_DEG` for at least :data:`POSE_OK_FRACTION` of them and bit-identical for at least
-   :data:`EXACT_FRACTION` (perception is deterministic per image, but its tracking filter makes a
-   frame's output depend on the frames before it, so a frame one of the two runs dropped, e.g. before
-   its first CameraInfo, moves the next estimates a little: hence tolerances and fractions).
+   :data:`POSE_TOL_DEG` for at least :data:`POSE_OK_FRACTION` of them; and where a body's last
+   :data:`SAME_HISTORY_UPDATES` accepted measurements came from the same images in both runs (at least
+   :data:`MIN_SAME_HISTORY_PAIRS` pairs), its two poses agree within :data:`SAME_HISTORY_TOL`, every one.
+   Perception is deterministic per image, but its tracking filter makes a frame's output depend on the
+   frames before it: a frame one of the two runs dropped (e.g. before its first CameraInfo) moves the next
+   estimates a little, and since the filter forgets by a factor of about 0.39 per update, after 30 equal updates
+   what is left is rounding (up to 7e-16 seen; an exact-equality fraction, 46-90 % by the run's load, is no
+   bound: one extra frame at the start leaves ulp-sized differences for the whole run).
 
 The debug image is switched off (``perception:publish_debug_image:=false``): it doubles the
 recording and costs perception CPU, and nothing here reads it.
@@ -71,7 +75,9 @@ POSE_TOL_M = 0.5e-3
 POSE_TOL_DEG = 0.2
 POSE_OK_FRACTION = 0.95  # of the matched (frame, body) pairs within POSE_TOL_*
 REPLAY_RATE = 1.0  # log time is sim time: the replay runs at the recorded sim's pace
-EXACT_FRACTION = 0.5  # of the pairs bit-identical (measured on ur5_tabletop: 83 %, the rest within 0.12 mm / 0.11°)
+SAME_HISTORY_UPDATES = 30  # equal accepted measurements before a pair is compared to SAME_HISTORY_TOL
+SAME_HISTORY_TOL = 1e-9  # m and rad: the images' poses, rounding aside (what a lossy replay or a changed input breaks)
+MIN_SAME_HISTORY_PAIRS = 100  # of ~1,600 pairs in a run; 1,040-1,420 have a matched history (a quiet and a loaded run)
 
 PLANNED = ["/plan/path", "/plan/control"]
 EXECUTED = ["/pusher/cmd_vel", "/sim/scene/ground_truth", "/scene/state"]
@@ -103,6 +109,21 @@ def _frames(recording: Recording, scene) -> dict[int, dict[str, tuple[float, flo
         stamp = max(b.stamp_ns for b in m.bodies.values())
         frames[stamp] = {n: b.pose for n, b in m.bodies.items() if b.stamp_ns == stamp}
     return frames
+
+
+def _update_history(recording: Recording, scene) -> dict[str, dict[int, tuple[int, ...]]]:
+    """Per body, the image stamp (ns) of each accepted measurement -> the :data:`SAME_HISTORY_UPDATES` stamps
+    before it and itself, from ``/scene/state`` (a body's stamp changes when perception takes a new measurement)."""
+    from ca3p_msgs_py.codecs.scene_markers import markers_to_scene
+
+    stamps: dict[str, list[int]] = {}
+    for _t, msg in _deserialize(recording, "/scene/state"):
+        for name, body in markers_to_scene(msg, scene).bodies.items():
+            seq = stamps.setdefault(name, [])
+            if not seq or seq[-1] != body.stamp_ns:
+                seq.append(body.stamp_ns)
+    return {name: {s: tuple(seq[max(0, i - SAME_HISTORY_UPDATES):i + 1]) for i, s in enumerate(seq)}
+            for name, seq in stamps.items()}
 
 
 def _angle_deg(a: float, b: float) -> float:
@@ -229,19 +250,27 @@ def check_run(processes, scene, out: Path, code: int, bringup_args: list[str]) -
     # 4. perception on the replay reproduces the recorded scene states
     recorded = _frames(rec, scene)
     assert len(recorded) > MIN_MATCHED_FRAMES
-    replayed = _frames(Recording(_replay_perception(processes, run_mcap, out, bringup_args)), scene)
+    replay_rec = Recording(_replay_perception(processes, run_mcap, out, bringup_args))
+    replayed = _frames(replay_rec, scene)
+    history = (_update_history(rec, scene), _update_history(replay_rec, scene))
     common = sorted(set(recorded) & set(replayed))
     assert len(common) >= max(MIN_MATCHED_FRAMES, MIN_MATCHED_FRACTION * len(recorded)), \
         f"{len(common)} matched image stamps of {len(recorded)} recorded, {len(replayed)} replayed"
-    pairs, bad, exact = 0, [], 0
+    pairs, bad, same_history, diverged = 0, [], 0, []
     for stamp in common:
         for name in set(recorded[stamp]) & set(replayed[stamp]):
             (ax, ay, ath), (bx, by, bth) = recorded[stamp][name], replayed[stamp][name]
             d, a = math.hypot(ax - bx, ay - by), _angle_deg(ath, bth)
             pairs += 1
-            exact += d == 0.0 and a == 0.0
             if d > POSE_TOL_M or a > POSE_TOL_DEG:
                 bad.append((stamp, name, round(d * 1e3, 3), round(a, 3)))
+            before = history[0][name][stamp]
+            if len(before) > SAME_HISTORY_UPDATES and before == history[1][name].get(stamp):
+                same_history += 1
+                if d > SAME_HISTORY_TOL or math.radians(a) > SAME_HISTORY_TOL:
+                    diverged.append((stamp, name, d, math.radians(a)))
     assert pairs >= len(common), f"{pairs} (frame, body) pairs in {len(common)} frames"
     assert len(bad) <= (1 - POSE_OK_FRACTION) * pairs, f"{len(bad)} of {pairs} off (stamp, body, mm, deg): {bad[:20]}"
-    assert exact >= EXACT_FRACTION * pairs, f"only {exact} of {pairs} (frame, body) poses bit-identical"
+    assert same_history >= MIN_SAME_HISTORY_PAIRS, f"{same_history} of {pairs} pairs with the same last updates"
+    assert not diverged, \
+        f"{len(diverged)} of {same_history} pairs from the same images differ (stamp, body, m, rad): {diverged[:20]}"

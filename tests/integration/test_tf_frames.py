@@ -39,6 +39,7 @@ class TfProbe:
     def __init__(self, scene):
         import rclpy
         from ca3p_msgs_py.ros.qos import TF_QOS, TF_STATIC_QOS, qos_for
+        from ca3p_msgs_py.ros.spin import SpinThread
         from geometry_msgs.msg import PoseStamped
         from rclpy.executors import SingleThreadedExecutor
         from tf2_msgs.msg import TFMessage
@@ -63,8 +64,7 @@ class TfProbe:
         n.create_subscription(PoseStamped, names.CAMERA_POSE, self._add(self.camera_pose), qos_for(names.CAMERA_POSE))
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(n)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        self.spin = SpinThread(self.executor)
 
     def _add(self, into: list):
         def add(msg):
@@ -95,7 +95,7 @@ class TfProbe:
         return {i.node_name: str(i.topic_type_hash) for i in self.node.get_publishers_info_by_topic(topic)}
 
     def close(self):
-        self.executor.shutdown()
+        self.spin.stop()
         self.node.destroy_node()
         self.rclpy.try_shutdown(context=self.context)
 

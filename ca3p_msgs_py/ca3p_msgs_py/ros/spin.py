@@ -10,6 +10,7 @@ Example::
 from __future__ import annotations
 
 import sys
+import threading
 from collections.abc import Callable
 
 import rclpy
@@ -73,3 +74,35 @@ def spin_until_shutdown(executor) -> None:
         if executor.context.ok():
             raise
 
+
+
+class SpinThread:
+    """An executor spun in a daemon thread until :meth:`stop` (test probes, tools, the recorder).
+
+    ``executor.shutdown()`` from another thread destroys the executor's guard condition under a ``spin()`` still
+    waiting on it, so the thread is stopped by a flag between ``spin_once`` calls of at most ``period_s`` (s, wall)
+    and joined before the executor is shut down; the caller destroys its nodes after :meth:`stop`.
+    """
+
+    def __init__(self, executor, name: str = "spin", period_s: float = 0.1):
+        self.executor, self.period_s = executor, float(period_s)
+        self._stop = threading.Event()
+        self.thread = threading.Thread(target=self._spin, name=name, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set() and self.executor.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=self.period_s)
+            except (KeyboardInterrupt, ExternalShutdownException):
+                return
+            except Exception:
+                if self.executor.context.ok():
+                    raise
+                return
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        """Stop spinning, wait up to ``timeout_s`` (s) for the thread, then shut the executor down."""
+        self._stop.set()
+        self.thread.join(timeout_s)
+        self.executor.shutdown(timeout_sec=timeout_s)
