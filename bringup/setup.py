@@ -36,6 +36,7 @@ setup(
             "ca3p-replay-bench = ca3p_bringup.replay_bench:main",
             "ca3p-cpu-table = ca3p_bringup.cpu_table:main",
             "ca3p-calibrate = ca3p_bringup.calibrate:main",
+            "ca3p-graph = ca3p_bringup.ros_graph:main",
         ],
     },
 )
