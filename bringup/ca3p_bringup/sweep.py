@@ -10,13 +10,15 @@ with a pose), replans, face switches, obstacles moved (mean), and wall time per 
 failures with their reason. It writes ``DIR/sweep.json`` (every run's key figures and the per-scene rows),
 ``DIR/sweep.md`` (the table) and ``DIR/sweep.png`` (success per scene and time-to-goal boxes,
 :func:`~ca3p_bringup.sweep_figure.write_figure`). ``--tabulate`` only reads the ``summary.json`` files
-already in ``DIR`` (no run).
+already in ``DIR`` (no run). Each run has a ROS domain of its own, reserved on this host, with LOCALHOST
+discovery (:func:`run_isolated`): no other ROS process of the machine, a second sim's ``/clock`` above all, reaches
+a run (one such ``/clock`` sent a run's clock 22 s back and it failed).
 
 ``--scheduler tcp://HOST:PORT`` runs them on that Dask cluster's workers instead, a seed round (or, with
-``--order scene``, the whole sweep) at a time, each run on a private ROS domain with LOCALHOST discovery
-(:func:`run_isolated`: runs that share a worker's host must not hear each other, and domain reservations
-are per host); a run's folder is then written on its worker's machine (the same absolute path), and the
-record it returns carries everything the table needs. Every record says where it ran (``host``, ``worker``).
+``--order scene``, the whole sweep) at a time, each run isolated as here (runs that share a worker's host must not
+hear each other, and domain reservations are per host); a run's folder is then written on its worker's machine
+(the same absolute path), and the record it returns carries everything the table needs. Every record says where
+it ran (``host``, ``worker``).
 
 Pure (no rclpy): the runs are subprocesses; the tabulation is :func:`scene_rows` / :func:`markdown`.
 """
@@ -178,7 +180,7 @@ def run_one(scene: str, seed: int, out: Path, time_limit: float, run_timeout: fl
 
 def run_isolated(job: dict) -> RunRecord:
     """:func:`run_one` (``job``: its keyword arguments) on a ROS domain reserved on this host and with LOCALHOST
-    discovery: how a Dask worker runs one, since other runs may share its host or use the same id on another."""
+    discovery: other ROS processes on the host (other runs on a Dask worker's, a user's nodes here) never reach it."""
     from ca3p_msgs_py.environment import reserve_domain_id
 
     with reserve_domain_id() as domain:
@@ -359,7 +361,7 @@ def _run_round(client, jobs: list[dict], done: int, total: int):
         return
     for i, job in enumerate(jobs, done + 1):
         print(f"[sweep] {i}/{total} starting: {job['scene']} seed {job['seed']}", flush=True)
-        yield where(), run_one(**job)
+        yield where(), run_isolated(job)
 
 
 def main(argv: list[str] | None = None) -> int:

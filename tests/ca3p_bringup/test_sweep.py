@@ -132,3 +132,17 @@ def test_console_script_help_from_the_venv():
     assert r.stdout.startswith("usage: ca3p-sweep")
     for option in ("--scenes", "--seeds", "--out", "--tabulate", "--stall", "sweep.png"):
         assert option in r.stdout, option
+
+
+def test_a_local_run_gets_a_ros_domain_of_its_own_with_localhost_discovery(monkeypatch, tmp_path):
+    import os
+
+    from ca3p_bringup import sweep
+
+    seen = []
+    monkeypatch.setattr(sweep, "run_one", lambda **job: seen.append(job["env"]) or "record")
+    jobs = [{"scene": "paper_scene0", "seed": s, "out": tmp_path} for s in (0, 1)]
+    assert [rec for _where, rec in sweep._run_round(None, jobs, 0, 2)] == ["record", "record"]
+    for env in seen:
+        assert env["ROS_DOMAIN_ID"] != os.environ.get("ROS_DOMAIN_ID"), env["ROS_DOMAIN_ID"]
+        assert int(env["ROS_DOMAIN_ID"]) in range(1, 102) and env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
