@@ -31,7 +31,7 @@ class SimLoopConfig:
     lockstep_period: float = 0.04  #: sim s each received command allows in lockstep (one 25 Hz control tick)
     lockstep_wait: float = 2.0  #: wall s without a command after which lockstep advances anyway; 0: never
     command_timeout: float = 0.2  #: sim s without a pusher command before the arm is stopped (5 missed ticks)
-    clock_rate: float = MAX_CLOCK_RATE  #: /clock messages per sim s
+    clock_rate: float = 50.0  #: /clock per sim s: a tick every 20 ms (two per control tick), each ~1.5 ms CPU a node
     state_rate: float = 50.0  #: rod tip pose, joint states and ground truth per sim s (twice the control rate)
     markers_rate: float = 10.0  #: arm and rod markers per sim s (for the eye only)
     seed: int = 0  #: random seed of the simulation
