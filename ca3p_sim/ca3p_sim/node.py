@@ -4,7 +4,7 @@ A loop thread owns the :class:`~ca3p_sim.world.SimWorld`: it steps the physics, 
 ``real_time_factor`` (0: as fast as possible) and, with ``lockstep``, by the pusher commands
 (each command allows ``lockstep_period`` s more sim time; before the first command the sim runs
 freely; with no command for ``lockstep_wait`` wall seconds it goes on anyway). It publishes
-``/clock`` (at most 100 Hz), the camera image (rgb8) and CameraInfo (sensor-data QoS), the
+``/clock`` (50 Hz by default, at most 100), the camera image (rgb8) and CameraInfo (sensor-data QoS), the
 latched camera pose, the ground-truth scene, the rod tip pose, joint states and the arm's
 markers, every message stamped with sim time; on ``/tf_static`` world -> ``base_link`` (the UR5 base),
 on ``/tf`` (with the scene state) world -> ``sim/<body>`` and ``sim/rod_tip``, the ground truth. The
