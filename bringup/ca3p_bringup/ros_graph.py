@@ -2,7 +2,8 @@
 list`` and ``tf2_tools view_frames``, in one text (or ``--json``).
 
 It joins the graph as one node (``ca3p_graph``, hidden from the listing), listens ``--wait`` wall seconds for
-discovery and for ``/tf`` and ``/tf_static``, and prints:
+discovery and for ``/tf`` and ``/tf_static`` (up to ``--wait`` more while an endpoint's node is not yet known by
+name: on a loaded machine a participant's node names come seconds after its endpoints), and prints:
 
 - the nodes;
 - every topic with its type, the RIHS01 type hash its publishers (else subscribers) announce, and which nodes
@@ -30,6 +31,7 @@ from .replay import _strip_ros_args
 from .schemas import type_hash
 
 NODE_NAME = "ca3p_graph"
+UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"  #: what the graph API gives for an endpoint whose node is not yet discovered
 #: the services rclpy creates for every node (parameters, type descriptions): listed only with --all
 PER_NODE_SERVICES = ("describe_parameters", "get_parameter_types", "get_parameters", "get_type_description",
                      "list_parameters", "set_parameters", "set_parameters_atomically")
@@ -79,6 +81,15 @@ def _full(name: str, namespace: str) -> str:
     return (namespace.rstrip("/") + "/" + name) if namespace else "/" + name
 
 
+def _names_pending(node) -> bool:
+    """Whether some topic endpoint's node is not yet known by name."""
+    for name, _types in node.get_topic_names_and_types():
+        for info in (*node.get_publishers_info_by_topic(name), *node.get_subscriptions_info_by_topic(name)):
+            if info.node_name == UNKNOWN_NODE:
+                return True
+    return False
+
+
 def collect(wait_s: float, show_all: bool = False, argv: list[str] | None = None) -> Graph:
     """Join the graph for ``wait_s`` wall seconds and read it (``argv``: the command line's ``--ros-args``)."""
     import rclpy
@@ -106,7 +117,7 @@ def collect(wait_s: float, show_all: bool = False, argv: list[str] | None = None
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         end = time.monotonic() + wait_s
-        while time.monotonic() < end:
+        while time.monotonic() < end or (time.monotonic() < end + wait_s and _names_pending(node)):
             executor.spin_once(timeout_sec=0.05)
         own = _full(node.get_name(), node.get_namespace())
         nodes = sorted({_full(n, ns) for n, ns in node.get_node_names_and_namespaces()} - {own})

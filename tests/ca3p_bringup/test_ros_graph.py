@@ -33,7 +33,7 @@ def test_graph_of_a_sim_and_a_planner(processes):
     planner = processes.start("ca3p-planner-node", name="planner", ros_args=["-p", f"scene_file:={SCENE}"])
     assert processes.wait_for_log(planner, READY_LOG, 90.0), processes.logs()
 
-    run = _graph("--wait", "4", "--json")
+    run = _graph("--wait", "5", "--json")
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     graph = json.loads(run.stdout)
     assert {"/ca3p_sim", "/ca3p_planner"} <= set(graph["nodes"]) and "/ca3p_graph" not in graph["nodes"], graph["nodes"]
@@ -58,7 +58,7 @@ def test_graph_of_a_sim_and_a_planner(processes):
     assert not [s for s in services if s.endswith("/get_parameters") or "/_action/" in s], sorted(services)
     assert graph["hidden"]["services"] >= 14, graph["hidden"]  # 7 per node at least
 
-    text = _graph("--wait", "3", "--all")
+    text = _graph("--wait", "5", "--all")
     assert text.returncode == 0, text.stderr
     assert "/ca3p_planner/get_parameters" in text.stdout and "/compute_path_to_pose/_action/send_goal" in text.stdout
     assert f"{names.WORLD_FRAME} -> {names.ROBOT_BASE_FRAME}  static" in text.stdout, text.stdout
