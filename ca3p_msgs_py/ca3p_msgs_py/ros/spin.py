@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import rclpy
 from rclpy.exceptions import ParameterException
@@ -59,21 +60,27 @@ def run_node(make_node: Callable, argv=None, *, threads: int = 1, usage: str = "
     return 0
 
 
-def spin_until_shutdown(executor) -> None:
-    """``executor.spin()`` until Ctrl-C, SIGTERM or shutdown, each a clean end.
+@contextmanager
+def _shutdown_ends_cleanly(executor) -> Iterator[None]:
+    """Ctrl-C, SIGTERM or shutdown inside the block end it cleanly; any other error is raised.
 
     rclpy's signal handler shuts the context down from another thread: where that lands while the executor builds
-    its wait set, ``spin`` raises ``RCLError`` ("the given context is not valid") rather than
-    ``ExternalShutdownException``. With the context shut down that is the same clean end; any other error is raised.
+    its wait set, spinning raises ``RCLError`` ("the given context is not valid") rather than
+    ``ExternalShutdownException``. With the context shut down that is the same clean end.
     """
     try:
-        executor.spin()
+        yield
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:
         if executor.context.ok():
             raise
 
+
+def spin_until_shutdown(executor) -> None:
+    """``executor.spin()`` until Ctrl-C, SIGTERM or shutdown, each a clean end."""
+    with _shutdown_ends_cleanly(executor):
+        executor.spin()
 
 
 class SpinThread:
@@ -91,15 +98,9 @@ class SpinThread:
         self.thread.start()
 
     def _spin(self) -> None:
-        while not self._stop.is_set() and self.executor.context.ok():
-            try:
+        with _shutdown_ends_cleanly(self.executor):
+            while not self._stop.is_set() and self.executor.context.ok():
                 self.executor.spin_once(timeout_sec=self.period_s)
-            except (KeyboardInterrupt, ExternalShutdownException):
-                return
-            except Exception:
-                if self.executor.context.ok():
-                    raise
-                return
 
     def stop(self, timeout_s: float = 5.0) -> None:
         """Stop spinning, wait up to ``timeout_s`` (s) for the thread, then shut the executor down."""
