@@ -97,28 +97,31 @@ def _deserialize(recording: Recording, topic: str):
     return out
 
 
-def _frames(recording: Recording, scene) -> dict[int, dict[str, tuple[float, float, float]]]:
-    """``/scene/state`` by image stamp (ns): the bodies measured in that image (marker stamp = the newest)."""
+def _scene_states(recording: Recording, scene) -> list[dict]:
+    """Every recorded ``/scene/state`` in order, decoded: ``{body name: measurement}`` (pose, stamp_ns)."""
     from ca3p_msgs_py.codecs.scene_markers import markers_to_scene
 
+    return [markers_to_scene(msg, scene).bodies for _t, msg in _deserialize(recording, "/scene/state")]
+
+
+def _frames(states: list[dict]) -> dict[int, dict[str, tuple[float, float, float]]]:
+    """Scene states (:func:`_scene_states`) by image stamp (ns): the bodies measured in that image (marker stamp =
+    the newest)."""
     frames = {}
-    for _t, msg in _deserialize(recording, "/scene/state"):
-        m = markers_to_scene(msg, scene)
-        if not m.bodies:
+    for bodies in states:
+        if not bodies:
             continue
-        stamp = max(b.stamp_ns for b in m.bodies.values())
-        frames[stamp] = {n: b.pose for n, b in m.bodies.items() if b.stamp_ns == stamp}
+        stamp = max(b.stamp_ns for b in bodies.values())
+        frames[stamp] = {n: b.pose for n, b in bodies.items() if b.stamp_ns == stamp}
     return frames
 
 
-def _update_history(recording: Recording, scene) -> dict[str, dict[int, tuple[int, ...]]]:
+def _update_history(states: list[dict]) -> dict[str, dict[int, tuple[int, ...]]]:
     """Per body, the image stamp (ns) of each accepted measurement -> the :data:`SAME_HISTORY_UPDATES` stamps
-    before it and itself, from ``/scene/state`` (a body's stamp changes when perception takes a new measurement)."""
-    from ca3p_msgs_py.codecs.scene_markers import markers_to_scene
-
+    before it and itself, from the scene states (a body's stamp changes when perception takes a new measurement)."""
     stamps: dict[str, list[int]] = {}
-    for _t, msg in _deserialize(recording, "/scene/state"):
-        for name, body in markers_to_scene(msg, scene).bodies.items():
+    for bodies in states:
+        for name, body in bodies.items():
             seq = stamps.setdefault(name, [])
             if not seq or seq[-1] != body.stamp_ns:
                 seq.append(body.stamp_ns)
@@ -248,11 +251,12 @@ def check_run(processes, scene, out: Path, code: int, bringup_args: list[str]) -
     assert math.hypot(px - gx, py - gy) <= scene.goal.tolerance.position + 1e-6
 
     # 4. perception on the replay reproduces the recorded scene states
-    recorded = _frames(rec, scene)
+    states = _scene_states(rec, scene)
+    recorded = _frames(states)
     assert len(recorded) > MIN_MATCHED_FRAMES
-    replay_rec = Recording(_replay_perception(processes, run_mcap, out, bringup_args))
-    replayed = _frames(replay_rec, scene)
-    history = (_update_history(rec, scene), _update_history(replay_rec, scene))
+    replay_states = _scene_states(Recording(_replay_perception(processes, run_mcap, out, bringup_args)), scene)
+    replayed = _frames(replay_states)
+    history = (_update_history(states), _update_history(replay_states))
     common = sorted(set(recorded) & set(replayed))
     assert len(common) >= max(MIN_MATCHED_FRAMES, MIN_MATCHED_FRACTION * len(recorded)), \
         f"{len(common)} matched image stamps of {len(recorded)} recorded, {len(replayed)} replayed"
