@@ -183,9 +183,11 @@ def test_plan_service_good_and_bad_requests(ros, tmp_path):
             _assert_failure(client.call(bad), "invalid_frame", "frame")
             bad = make_plan_request((0.25, 0.25, 1.2566), start=scene.obstacles[1].pose)
             _assert_failure(client.call(bad), "invalid_start", "overlaps")
-            _set_params("ca3p_planner", time_limit=0.1, max_nodes=1_000_000)
+            # a search that cannot finish in its time limit: RRTc never pushes, so it finds no way through the row
+            # of boxes (the compiled CA3P can solve this scene within 0.1 s: seen once in a clean-clone run)
+            _set_params("ca3p_planner", planner="rrtc", time_limit=0.1, max_nodes=1_000_000)
             _assert_failure(client.call(make_plan_request(goal)), "timeout", "time limit")
-            _set_params("ca3p_planner", time_limit=30.0, max_nodes=10)
+            _set_params("ca3p_planner", planner="ca3p", time_limit=30.0, max_nodes=10)
             _assert_failure(client.call(make_plan_request(goal)), "no_path", "node cap")
             _set_params("ca3p_planner", max_nodes=1500)
             client.publishing = False
