@@ -155,8 +155,8 @@ def test_a_good_goal_gets_a_path_and_each_refusal_nav2s_error_code(planner, proc
         assert (status, result.error_code) == (GoalStatus.STATUS_ABORTED, code), (result.error_msg, words)
         assert re.match(words, result.error_msg), result.error_msg
         assert result.path.poses == [] and result.path.header.frame_id == names.WORLD_FRAME
-    probe.set_params(time_limit=0.1, max_nodes=1_000_000)
-    status, result = probe.plan(probe.goal(scene.goal.pose))
+    probe.set_params(time_limit=0.1, max_nodes=1_000_000)  # RRTc (no pushes) cannot get past the hexagon in time
+    status, result = probe.plan(probe.goal(scene.goal.pose, planner_id="rrtc"))
     assert result.error_code == R.TIMEOUT and result.error_msg.startswith("timeout: "), result.error_msg
     probe.set_params(time_limit=30.0, max_nodes=10)
     status, result = probe.plan(probe.goal(scene.goal.pose))
